@@ -1,6 +1,7 @@
 """Bench: Monte-Carlo study of moving-obstacle encounters (velocity rescaling vs re-optimisation).
 
 Run:  /work/venv/bin/python bench/encounters.py [--n 500] [--workers 2] [--seed 0] [--csv FILE]
+      [--jerk-limited | --no-jerk-limited]   (ruckig jerk-limited wheel commands; default: run_avoidance's)
 
 Scenes: the bundled scenarios with static obstacles (``data/paper_experiment1.json``,
 ``data/sparse_3.json``, ``data/cluttered_28.json``), encounter ``i`` on scene ``i mod 3``.
@@ -42,6 +43,7 @@ sys.path.insert(0, str(ROOT))
 
 from toolkit.dynamic import nominal_trajectory, random_encounter, run_avoidance  # noqa: E402
 from toolkit.exact import exact_shortest_path  # noqa: E402
+from toolkit.profile import check_profile  # noqa: E402
 from toolkit.scenario import load_scenario  # noqa: E402
 
 SCENES = ("paper_experiment1.json", "sparse_3.json", "cluttered_28.json")
@@ -82,6 +84,8 @@ def run_encounter(args):
         t0 = time.perf_counter()
         run = run_avoidance(sc, nominal=nominal, strategy=strat, **opts)
         s = run.summary
+        # the jerk check whether or not the run was jerk-limited (the summary's check has it only then)
+        jerk_chk = check_profile(run.profile, sc.robot, jerk=True, initial_wheel_speeds=(0.0, 0.0))
         solves = [e["solve_time_s"] for e in s["events"] if e.get("options") is not None]
         rescale_t = [o["solve_time_s"] for e in s["events"] for o in e.get("options", [])
                      if o["action"] in ("speed_up", "slow_down")]
@@ -105,6 +109,8 @@ def run_encounter(args):
             "safety_kept": s["safety_kept"], "contact": s["contact"], "min_distance_m": s["min_distance_m"],
             "breach_m": s["breach_m"], "time_loss_s": s["time_loss_s"], "duration_s": s["duration_s"],
             "goal_reached": s["goal_reached"], "profile_ok": s["profile_check"]["ok"],
+            "jerk_ok": jerk_chk.jerk_violations == 0, "max_jerk_mps3": jerk_chk.max_wheel_jerk_mps3,
+            "filtered_commands": s.get("filtered_commands", 0),
             "actions": "+".join(f"{a}{n}" for a, n in s["actions"].items() if n),
             "solve_times_s": solves, "rescale_times_s": rescale_t, "replan_times_s": replan_t, "nlp_times_s": nlp_t,
             "geometry": geometry,
@@ -151,6 +157,9 @@ def table(rows, out=sys.stdout):
     if dec:
         print(f"decisions over the sample time (0.2 s): {100 * np.mean(np.array(dec) > 0.2):.2f} % of {len(dec)}",
               file=out)
+    print("wheel jerk within the limit (second differences, whether or not jerk-limited): "
+          + ", ".join(f"{s} {_pct([r['jerk_ok'] for r in rs]).strip()} (max {max(r['max_jerk_mps3'] for r in rs):.1f} "
+                      f"m/s^3)" for s, rs in by.items() if rs), file=out)
     print("\nsafety kept, split by obstacle speed:", file=out)
     print(f"{'strategy':9s} {'<= robot top speed':>20s} {'faster':>10s}", file=out)
     for s, rs in by.items():
@@ -194,10 +203,14 @@ def main(argv=None):
     ap.add_argument("--strategies", default=",".join(STRATEGIES))
     ap.add_argument("--horizon", type=float, default=6.0, help="monitor horizon (s)")
     ap.add_argument("--nlp-window", type=float, default=None, help="re-optimisation window (s)")
+    ap.add_argument("--jerk-limited", action=argparse.BooleanOptionalAction, default=None,
+                    help="jerk-limited wheel commands (ruckig filter; default: run_avoidance's default)")
     a = ap.parse_args(argv)
     strategies = tuple(a.strategies.split(","))
     t0 = time.perf_counter()
     opts = {"horizon_s": a.horizon, "nlp_window_s": a.nlp_window}
+    if a.jerk_limited is not None:
+        opts["jerk_limited"] = a.jerk_limited
     jobs = [(i, a.seed, strategies, opts) for i in range(a.n)]
     rows = []
     if a.workers > 1:
@@ -208,7 +221,8 @@ def main(argv=None):
         for j in jobs:
             rows.extend(run_encounter(j))
     wall = time.perf_counter() - t0
-    print(f"bench/encounters.py --n {a.n} --workers {a.workers} --seed {a.seed}: {wall:.0f} s wall "
+    jl = {True: " --jerk-limited", False: " --no-jerk-limited", None: ""}[a.jerk_limited]
+    print(f"bench/encounters.py --n {a.n} --workers {a.workers} --seed {a.seed}{jl}: {wall:.0f} s wall "
           f"({os.cpu_count()} cores)")
     table(rows)
     if a.csv:

@@ -124,11 +124,17 @@ def test_unsolvable_head_on_in_corridor_is_reported():
     s = run.summary
     assert s["safety_kept"] is False
     assert s["breach_m"] == pytest.approx(sc.safety_distance_m - s["min_distance_m"], abs=1e-6)
-    assert s["breach_m"] > 0.5
+    assert s["breach_m"] > 0.05
     assert any("breached" in r for r in s["reasons"])
     assert any("no option keeps N" in e["reason"] for e in s["events"])
-    assert all(e["action"] == "none" for e in s["events"])
+    # the best effort taken is flagged, with the predicted shortfall, and is never called safe
+    best = [e for e in s["events"] if e.get("best_effort")]
+    assert best and all("will be breached by" in e["reason"] for e in best)
+    assert all(e["new_predicted_min_distance_m"] < sc.safety_distance_m for e in best)
     assert_valid_run(run, sc, kept=False)  # the executed profile is still within the limits
+    # the best effort does better than keeping the plan
+    keep = run_avoidance(sc, nominal=nom, strategy="none")
+    assert keep.summary["breach_m"] > s["breach_m"] + 0.2
 
 
 def test_several_obstacles(nominal, t_cross):
@@ -251,4 +257,7 @@ def test_experiment2_threat_and_three_strategies(exp2):
         assert_valid_run(run, sc)
         if expect:
             assert expect in actions(run)
-        assert run.summary["nominal_duration_s"] == pytest.approx(base.summary["duration_s"])
+        # the baseline drives the nominal profile; jerk-limited (the default), its stop from the
+        # nominal's abrupt end of braking takes one sample more
+        assert run.summary["nominal_duration_s"] == pytest.approx(base.summary["duration_s"],
+                                                                  abs=sc.robot.sample_time_s + 1e-9)

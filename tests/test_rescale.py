@@ -9,6 +9,7 @@ from toolkit.rescale import (
     RescaleQP,
     _accel_true,
     _plan_wheels,
+    _speed_feasible,
     conflict_intervals,
     conflict_zones,
     warp_trajectory,
@@ -132,3 +133,75 @@ def test_infeasible_choice_is_reported(setup):
     T_hi[50] = t0 + 0.5  # reach 4 s of plan time in 0.5 s: impossible within the wheel limits
     sol = RescaleQP().solve(tau, V, alpha, t0, T_lo, T_hi, 0.485, 0.95)
     assert not sol.ok and sol.reason
+    assert sol.status == "infeasible_speed" and sol.admm_iterations == 0  # decided before OSQP
+
+
+def test_speed_feasibility_is_exact():
+    # the interval propagation against an LP feasibility check, on random bounds near the edge
+    from scipy.optimize import linprog
+
+    rng = np.random.default_rng(11)
+    n = 12
+    D = np.diff(np.eye(n + 1), axis=0)  # (n, n + 1): T_j+1 - T_j
+    seen = set()
+    for _ in range(300):
+        d_lo = rng.uniform(0.02, 0.1, n)
+        d_hi = d_lo + rng.uniform(0.0, 0.4, n)
+        T_lo = np.full(n + 1, -np.inf)
+        T_hi = np.full(n + 1, np.inf)
+        T_lo[0] = T_hi[0] = 0.0
+        for i in rng.choice(np.arange(1, n + 1), 3, replace=False):
+            if rng.random() < 0.5:
+                T_lo[i] = rng.uniform(0.0, 0.25 * i)
+            else:
+                T_hi[i] = rng.uniform(0.0, 0.1 * i)
+        bounds = [(None if np.isinf(a) else a, None if np.isinf(b) else b) for a, b in zip(T_lo, T_hi)]
+        lp = linprog(np.zeros(n + 1), A_ub=np.vstack([D, -D]), b_ub=np.concatenate([d_hi, -d_lo]), bounds=bounds)
+        ok = _speed_feasible(T_lo, T_hi, d_lo, d_hi, tol_s=0.0)
+        assert ok == (lp.status == 0)
+        seen.add(ok)
+    assert seen == {True, False}
+
+
+@pytest.mark.parametrize("choice", ["before", "after"])
+def test_fast_path_gives_the_reference_solution(setup, choice):
+    # the speed-only first solve in a workspace of its own, the workspaces set up in the
+    # constructor: the same solution as a workspace set up at the solve, as the cvxpy
+    # reference and as the code before these changes (its end times on this case)
+    sc, traj, t0, tau, S, V, alpha, obs = setup
+    r = sc.robot
+    t_in, t_out = conflict_intervals(S[:, :2], obs, 0.8, t0, t0 + 30)
+    T_lo, T_hi = bounds_for(t_in, t_out, conflict_zones(t_in), [choice], len(tau))
+    args = (tau, V, alpha, t0, T_lo, T_hi, 0.97 * r.max_wheel_speed_mps, 0.95 * r.max_wheel_accel_mps2)
+    a = RescaleQP().solve(*args, key=choice)
+    b = RescaleQP().solve(*args, key="set up at the solve")
+    assert a.ok and b.ok and a.iterations == 2  # speed-only, then one acceleration round
+    np.testing.assert_allclose(a.T, b.T, atol=1e-9)
+    c = RescaleQP(backend="cvxpy").solve(*args)
+    np.testing.assert_allclose(a.T_qp, c.T_qp, atol=5e-3)
+    np.testing.assert_allclose(a.w, c.w, atol=2e-2)
+    assert a.T[-1] == pytest.approx({"before": 9.910946, "after": 15.665817}[choice], abs=1e-4)
+
+
+def test_capped_iterate_is_checked(setup):
+    # at OSQP's iteration cap the last iterate is used only if it passes the violation check,
+    # and what comes out still meets every limit
+    sc, traj, t0, tau, S, V, alpha, obs = setup
+    r = sc.robot
+    vlim, alim = 0.97 * r.max_wheel_speed_mps, 0.95 * r.max_wheel_accel_mps2
+    t_in, t_out = conflict_intervals(S[:, :2], obs, 0.8, t0, t0 + 30)
+    T_lo, T_hi = bounds_for(t_in, t_out, conflict_zones(t_in), ["after"], len(tau))
+    statuses = set()
+    for max_iter in (25, 50, 100, 200):
+        qp = RescaleQP()
+        qp.osqp_settings["max_iter"] = max_iter  # used by workspaces set up from now on
+        sol = qp.solve(tau, V, alpha, t0, T_lo, T_hi, vlim, alim, key="capped")
+        statuses.add(sol.status if sol.ok else "failed")
+        if not sol.ok:
+            assert "violation" in sol.reason
+            continue
+        assert np.all(sol.T_qp >= T_lo - 1e-3)
+        assert np.max(np.max(np.abs(V), axis=0) / sol.w) <= vlim * (1 + 1e-6)
+        assert np.max(np.abs(_accel_true(sol.w, V, alpha, tau[1] - tau[0]))) <= alim * 1.02
+        assert sol.T[-1] == pytest.approx(15.665817, abs=0.02)  # near the converged answer
+    assert "maximum iterations reached" in statuses and "failed" in statuses

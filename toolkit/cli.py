@@ -207,7 +207,7 @@ def cmd_avoid(args) -> int:
     path = _nominal_path(args, scen, "avoid")
     if path is None:
         return 1
-    run = run_avoidance(scen, path, strategy=args.strategy, cruise_fraction=args.cruise)
+    run = run_avoidance(scen, path, strategy=args.strategy, cruise_fraction=args.cruise, evade=not args.no_evade)
     s = run.summary
     if args.csv:
         write_profile_csv(run.profile, args.csv)
@@ -217,7 +217,8 @@ def cmd_avoid(args) -> int:
         from .plot_dynamic import plot_avoidance
 
         plot_avoidance(run, scen, path=args.plot)
-    actions = [e["action"] for e in s["events"]]
+    actions = [e["action"] + (f" ({e['mode']})" if e.get("mode") else "") + (" (best effort)" if e.get("best_effort") else "")
+               for e in s["events"]]
     print(f"{scen.name}: strategy {s['strategy']}: {len(scen.moving_obstacles)} moving obstacle(s), "
           f"{len(actions)} trigger(s) {actions if actions else ''}, min distance {s['min_distance_m']:.3f} m "
           f"(N = {scen.safety_distance_m:g} m), safety {'kept' if s['safety_kept'] else 'BREACHED'}, "
@@ -306,6 +307,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="plan or exact result to drive (default: plan with hgamcpso and refine first)")
     q.add_argument("--cruise", type=float, default=0.7,
                    help="nominal speed as a fraction of the wheel limits (default 0.7: headroom to speed up)")
+    q.add_argument("--no-evade", action="store_true",
+                   help="the paper's two methods only: no evasive manoeuvre to a refuge off the path")
     q.add_argument("--csv", metavar="FILE", help="the executed run (wheel-profile CSV)")
     q.add_argument("--out", metavar="FILE", help="JSON summary with the event log")
     q.add_argument("--plot", metavar="FILE", help="PNG: paths, distance to the obstacles, wheel velocities")

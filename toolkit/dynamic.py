@@ -25,10 +25,21 @@ The paper's Section III.A in four stages, each a plain function over small objec
   always adopts the NLP's answer); ``"none"`` drives the nominal profile (the baseline).
   An option is feasible only if the new plan keeps ``N + margin_m/2`` against the
   prediction over the window and 2 s beyond it, within the wheel limits (and, for a
-  re-optimised window, certified against the static obstacles). When no option is
-  feasible the robot keeps its plan, retries (every ``retry_s``, backing off), and the event
-  log and the summary say that the safety distance will be / was breached, and by how
-  much: nothing is hidden. With ``auto`` and ``replan``, a plan that keeps N but arrives
+  re-optimised window, certified against the static obstacles).
+* **Evasive manoeuvres** (beyond the paper; ``auto`` and ``replan``): when neither method
+  keeps N (typically an obstacle coming head-on where the path hugs a static obstacle or
+  runs through a passage), the NLP drives the robot, reversing if need be, to a *refuge*
+  off the path (to a side, diagonally back, or back along the way it came), where it holds
+  until returning to the path keeps N; the return is the NLP again, from the refuge to the
+  plan held before, solved anytime over successive samples (:mod:`toolkit.replan`,
+  ``evade_options`` / ``resume_option``; events ``"mode": "evade"`` and ``"trigger":
+  "resume"``). To keep each decision within the sample time, the manoeuvres join a decision
+  only if the window NLP used few iterations; otherwise they are the next sample's decision.
+* **No feasible option**: the usable plan predicted closest to N (re-timed, re-optimised or
+  evasive, each passing every check but the clearance) is adopted as a *best effort* if it
+  beats the current plan by 2 cm (``"best_effort": true``), otherwise the robot keeps its
+  plan; it retries (every ``retry_s``, backing off), and the event log and the summary say
+  that the safety distance will be / was breached, and by how much: nothing is hidden. With ``auto`` and ``replan``, a plan that keeps N but arrives
   late is re-optimised again now and then to win time back (``"trigger": "improve"``).
 * **Simulator** (:func:`run_avoidance`): steps at the robot's sample time ``Ts``. The
   nominal profile is toppra's time-optimal law along the smoothed, certified path
@@ -36,7 +47,10 @@ The paper's Section III.A in four stages, each a plain function over small objec
   speed and acceleration limits, which leaves headroom to speed up. Each step sends the
   constant wheel speeds that take the robot from its actual pose to the plan's pose at
   ``t_{k+1}`` on one arc (:func:`toolkit.kinematics.track_arcs`, one step: deadbeat feedback
-  on the reached pose), clipped to the wheel speed and acceleration limits, and the pose
+  on the reached pose), clipped to the wheel speed and acceleration limits (or, with
+  ``jerk_limited``, passed through ruckig's jerk-limited filter
+  :class:`toolkit.timing.WheelJerkFilter`, aimed at the plan's own step plus half the
+  deadbeat correction, see :func:`run_avoidance`), and the pose
   is integrated with the exact-arc model (:func:`toolkit.kinematics.integrate_arcs`, Eqs
   2-4 with erratum 1). Obstacles follow their true motion. A decision taken at ``t_k``
   (from the observations at ``t_k``) applies from ``t_{k+1}``: the command over
@@ -350,7 +364,11 @@ def random_encounter(scenario: Scenario, nominal: Trajectory, rng: np.random.Gen
 
 @dataclass
 class Option:
-    """One avoidance option evaluated at a trigger."""
+    """One avoidance option evaluated at a trigger.
+
+    ``feasible``: the plan keeps N on the prediction (and every other check); ``usable``: the
+    plan passed every check but the clearance (a best effort, adopted only when no option is
+    feasible and it is predicted to come closer to N than the current plan)."""
 
     action: str
     feasible: bool
@@ -360,6 +378,7 @@ class Option:
     solve_time_s: float = 0.0
     reason: str = ""
     detail: dict = field(default_factory=dict)
+    usable: bool = False
 
     def to_dict(self) -> dict:
         out = {"action": self.action, "feasible": bool(self.feasible),
@@ -367,6 +386,10 @@ class Option:
                "solve_time_s": float(self.solve_time_s), "reason": self.reason}
         if "zones" in self.detail:
             out["zones"] = self.detail["zones"]
+        if self.detail.get("mode") in ("evade", "resume"):
+            out["mode"] = self.detail["mode"]
+            if "refuge_m" in self.detail:
+                out["refuge_m"] = self.detail["refuge_m"]
         if self.detail.get("starts"):
             out["nlp_starts"] = [{"start": s["start"], "status": s["status"], "iterations": s["iterations"],
                                   "time_s": round(float(s.get("time_s", 0.0)), 6)} for s in self.detail["starts"]]
@@ -390,6 +413,11 @@ class _Context:
     window_s: float
     rescale_direction: str
     verify_s: float = 10.0
+    evade: bool = True
+    # evasive manoeuvres join the decision only if the window NLP used at most this many
+    # IPOPT iterations (about 1.2 ms each); otherwise they are the next sample's decision
+    evade_inline_iterations: int = 40
+    pending_evade: bool = False
     qp: Any = None
     nlp: Any = None
 
@@ -402,13 +430,18 @@ def verify_plan(plan: Trajectory, obs: Observation, t_start: float, horizon_s: f
 
 
 def decide(strategy: str, plan: Trajectory, obs: Observation, t_start: float, state: dict,
-           ctx: _Context) -> tuple[Option | None, list[Option]]:
+           ctx: _Context, current_min_m: float = -math.inf) -> tuple[Option | None, list[Option]]:
     """Evaluate the options of ``strategy`` for a plan predicted to breach ``N``.
 
     ``t_start`` is the time from which a new plan applies (the next sample), ``state``
-    the robot's state there (``pose`` (3,), ``wheels`` the last wheel command).
-    Returns ``(chosen, options)``: the feasible option with the smallest time loss (None
-    if none is feasible) and every option evaluated.
+    the robot's state there (``pose`` (3,), ``wheels`` the last wheel command, ``history``
+    the positions driven so far), ``current_min_m`` the current plan's predicted closest
+    approach. With ``auto`` and ``replan``, when neither re-timing nor the window NLP keeps
+    N, evasive manoeuvres are tried (:func:`toolkit.replan.evade_options`).
+    Returns ``(chosen, options)``: the feasible option with the smallest time loss; if none
+    is feasible, the usable option predicted closest to N if it beats the current plan by
+    2 cm (a best effort: ``chosen.feasible`` is False); else None. ``options``: every
+    option evaluated.
     """
     options: list[Option] = []
     retimed: list[Option] = []
@@ -419,17 +452,37 @@ def decide(strategy: str, plan: Trajectory, obs: Observation, t_start: float, st
         if strategy != "replan":
             options.extend(retimed)
     if strategy in ("auto", "replan"):
-        from .replan import replan_option
+        from .replan import evade_options, replan_option
 
         # a feasible re-timed plan is a feasible start for the NLP (with strategy replan it
         # is only that: the plan adopted is the NLP's)
         hints = [o.plan for o in retimed if o.feasible]
-        options.append(replan_option(plan, obs, t_start, {**state, "hints": hints}, ctx))
+        if ctx.evade and ctx.pending_evade:
+            # the window NLP failed at the last sample: evasive manoeuvres now
+            ctx.pending_evade = False
+            options.extend(evade_options(plan, obs, t_start, state, ctx))
+        else:
+            options.append(replan_option(plan, obs, t_start, {**state, "hints": hints}, ctx))
+            if ctx.evade and not any(o.feasible for o in options):
+                used = sum(st["iterations"] for st in options[-1].detail.get("starts") or ())
+                if used <= ctx.evade_inline_iterations:
+                    options.extend(evade_options(plan, obs, t_start, state, ctx))
+                else:  # keep the decision within the sample time: evade at the next one
+                    ctx.pending_evade = True
     feasible = [o for o in options if o.feasible]
-    if not feasible:
-        return None, options
-    best = min(feasible, key=lambda o: (round(o.time_loss_s, 9), ACTIONS.index(o.action)))
-    return best, options
+    if feasible:
+        return min(feasible, key=lambda o: (_loss_key(o), ACTIONS.index(o.action))), options
+    usable = [o for o in options if o.usable and o.plan is not None]
+    if usable:
+        best = max(usable, key=lambda o: o.predicted_min_distance_m)
+        if best.predicted_min_distance_m > current_min_m + 0.02:
+            return best, options
+    return None, options
+
+
+def _loss_key(o: Option) -> float:
+    # both plans hold at a refuge (infinite arrival): no time is lost between them
+    return 0.0 if math.isnan(o.time_loss_s) else round(o.time_loss_s, 9)
 
 
 # ----------------------------------------------------------------------------- simulator
@@ -462,16 +515,22 @@ class AvoidanceRun:
     plans: tuple = ()
 
 
+def _deadbeat_command(pose: np.ndarray, ref: np.ndarray, robot: Robot) -> tuple[float, float]:
+    """Constant wheel speeds ``(V_R, V_L)`` (m/s) that take ``pose`` to the reference pose in
+    one sample on one arc (deadbeat), unclipped."""
+    ref = np.array(ref, dtype=float)
+    # heading reference continuous with the actual heading
+    ref[2] = pose[2] + (ref[2] - pose[2] + math.pi) % (2 * math.pi) - math.pi
+    v, w, _ = track_arcs(np.array([pose, ref]), robot.sample_time_s, beta=0.5)
+    vr, vl = body_to_wheel_speeds(v[0], w[0], robot.wheel_base_m)
+    return float(vr), float(vl)
+
+
 def _step_command(pose: np.ndarray, ref: np.ndarray, prev: tuple[float, float], robot: Robot):
     """One-step arc command from ``pose`` to the reference pose, clipped to the wheel speed
     limit and to the acceleration limit relative to the previous command."""
     Ts = robot.sample_time_s
-    D = robot.wheel_base_m
-    ref = np.array(ref, dtype=float)
-    # heading reference continuous with the actual heading
-    ref[2] = pose[2] + (ref[2] - pose[2] + math.pi) % (2 * math.pi) - math.pi
-    v, w, _ = track_arcs(np.array([pose, ref]), Ts, beta=0.5)
-    vr, vl = body_to_wheel_speeds(v[0], w[0], D)
+    vr, vl = _deadbeat_command(pose, ref, robot)
     vmax = robot.max_wheel_speed_mps * (1 - 1e-9)
     dmax = robot.max_wheel_accel_mps2 * Ts * (1 - 1e-9)
     out = []
@@ -479,6 +538,51 @@ def _step_command(pose: np.ndarray, ref: np.ndarray, prev: tuple[float, float], 
         val = min(max(val, p - dmax), p + dmax)
         out.append(min(max(val, -vmax), vmax))
     return out[0], out[1], bool(abs(out[0] - float(vr)) > 1e-12 or abs(out[1] - float(vl)) > 1e-12)
+
+
+def _rest_reachable(prev: tuple[float, float], prev2: tuple[float, float], robot: Robot, jerk: bool) -> bool:
+    """True if an at-rest row can follow the last command ``prev`` (the one before it:
+    ``prev2``; m/s) within the limits of :func:`toolkit.profile.check_profile`: the speed
+    step ``|prev| <= a Ts`` and, with ``jerk``, the second difference
+    ``|0 - 2 prev + prev2| = |prev + (prev - prev2)| <= j Ts^2`` (a small speed AND a small
+    acceleration)."""
+    Ts = robot.sample_time_s
+    ok = max(abs(prev[0]), abs(prev[1])) <= robot.max_wheel_accel_mps2 * Ts * (1 - 1e-9)
+    if jerk:
+        ok = ok and max(abs(prev2[0] - 2.0 * prev[0]), abs(prev2[1] - 2.0 * prev[1])) \
+            <= robot.max_wheel_jerk_mps3 * Ts * Ts * (1 - 1e-9)
+    return ok
+
+
+def _jerk_target(pose: np.ndarray, ref_now: np.ndarray, ref: np.ndarray, robot: Robot,
+                 gain: float) -> tuple[float, float]:
+    """Target wheel speeds (m/s) for the jerk-limited filter.
+
+    ``ff + gain (deadbeat - ff)``: ``ff`` is the plan's own one-step arc (from the plan's
+    pose at ``t_k``, ``ref_now``, to ``ref`` at ``t_k+1``), ``deadbeat`` the arc from the
+    actual pose to ``ref``; ``gain = 1`` is the deadbeat command. The filter lags a step
+    change by about a sample, and deadbeat feedback through a one-sample lag has its
+    error poles on the unit circle (``e_k+1 = e_k - e_k-1``): it rings, and with the
+    filter's rate limits it locks into a limit cycle. With ``gain < 1`` the poles are
+    ``|z| = sqrt(gain)`` through a full sample of lag and ``1 - gain`` without lag. A
+    target above the speed limit is scaled down on both wheels together, which keeps the
+    arc's curvature (clipping each wheel alone would straighten it).
+    """
+    vr, vl = _deadbeat_command(pose, ref, robot)
+    if gain != 1.0:
+        fr, fl = _deadbeat_command(np.asarray(ref_now, dtype=float), ref, robot)
+        vr, vl = fr + gain * (vr - fr), fl + gain * (vl - fl)
+    big = max(abs(vr), abs(vl))
+    lim = robot.max_wheel_speed_mps * (1 - 1e-9)
+    if big > lim:
+        vr, vl = vr * lim / big, vl * lim / big
+    return vr, vl
+
+
+def _parked(pose, ref, tol_m: float = 0.05, tol_rad: float = 0.3) -> bool:
+    """The robot is within ``tol_m`` and ``tol_rad`` of a rest pose ``ref``."""
+    dth = (ref[2] - pose[2] + math.pi) % (2 * math.pi) - math.pi
+    return bool(math.hypot(ref[0] - pose[0], ref[1] - pose[1]) < tol_m and abs(dth) < tol_rad)
 
 
 def _fine_executed(poses: np.ndarray, vr: np.ndarray, vl: np.ndarray, Ts: float, D: float, sub: int = 10):
@@ -510,7 +614,8 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", cr
                   max_duration_s: float | None = None, retry_s: float = 0.4, nominal=None,
                   qp_backend: str = "osqp", nlp_window_s: float | None = None, improve: bool = True,
                   improve_min_loss_s: float = 1.0, improve_every_s: float = 1.5,
-                  improve_gain_s: float = 0.5) -> AvoidanceRun:
+                  improve_gain_s: float = 0.5, jerk_limited: bool = True, evade: bool = True,
+                  jerk_feedback_gain: float = 0.5) -> AvoidanceRun:
     """Drive ``path_m`` through ``scenario``'s moving obstacles with ``strategy``.
 
     Parameters
@@ -541,6 +646,23 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", cr
         ``improve_min_loss_s`` after the nominal, the re-optimisation is tried again every
         ``improve_every_s`` from the current plan (up to 4 unsuccessful tries in a row), and
         adopted if it gains more than ``improve_gain_s`` (events with ``"trigger": "improve"``).
+    evade : with ``auto`` and ``replan``, when no re-timing or window re-optimisation keeps N,
+        try evasive manoeuvres: drive (reversing if need be) to a refuge off the path, hold,
+        and return to the path once that keeps N (events with ``"mode": "evade"`` and
+        ``"trigger": "resume"``; :func:`toolkit.replan.evade_options`). When no option at all
+        keeps N, the usable option predicted closest to N is adopted if it beats the current
+        plan (``"best_effort": true``, the predicted breach in the reason).
+    jerk_limited : (default True) pass each command through the jerk-limited wheel filter
+        (:class:`toolkit.timing.WheelJerkFilter`, ruckig: wheel speed, acceleration and jerk
+        limits) instead of the speed and acceleration clip (False: the clipped deadbeat
+        commands, whose jerk is not limited); the executed profile is then
+        checked with ``jerk=True`` and the run ends only when the final at-rest row also
+        keeps the jerk limit. ``summary["filtered_commands"]`` counts the commands the filter
+        changed (``clipped_commands`` those the clip changed).
+    jerk_feedback_gain : with ``jerk_limited``, the filter's target is the plan's own
+        one-step command plus this fraction (0 < gain <= 1) of the deadbeat correction
+        (1: the deadbeat command itself, which rings through the filter's lag; see
+        ``_jerk_target``).
 
     Returns
     -------
@@ -564,6 +686,9 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", cr
     D = robot.wheel_base_m
     if not (horizon_s > 0 and math.isfinite(horizon_s)):
         raise ValueError(f"horizon_s must be > 0, got {horizon_s!r}")
+    jerk_feedback_gain = float(jerk_feedback_gain)
+    if not 0.0 < jerk_feedback_gain <= 1.0:
+        raise ValueError(f"jerk_feedback_gain must be in (0, 1], got {jerk_feedback_gain!r}")
     if nominal is None:
         if path_m is None:
             raise ValueError("give path_m or nominal")
@@ -576,7 +701,7 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", cr
     contact_d = np.array([r_robot + m.radius_m + scenario.clearance_m for m in obstacles])
     ctx = _Context(scenario=scenario, robot=robot, safety_m=N, margin_m=float(margin_m), horizon_s=float(horizon_s),
                    window_s=float(horizon_s + 2.0 if window_s is None else window_s),
-                   rescale_direction=rescale_direction)
+                   rescale_direction=rescale_direction, evade=bool(evade))
     # a new plan must keep N over the window and a little beyond, not just the horizon
     ctx.verify_s = max(ctx.window_s, ctx.horizon_s) + 2.0
     if strategy in ("auto", "rescale", "replan"):
@@ -595,6 +720,15 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", cr
     vr_cmd: list[float] = []
     vl_cmd: list[float] = []
     prev = (0.0, 0.0)
+    prev2 = (0.0, 0.0)  # the command before prev (the final row's jerk check)
+    acc = (0.0, 0.0)  # wheel accelerations of the jerk filter's state (m/s^2)
+    jfilter = None
+    if jerk_limited:
+        from .timing import WheelJerkFilter
+
+        jfilter = WheelJerkFilter.for_robot(robot)
+    filtered = 0
+    max_change = 0.0
     events: list[dict] = []
     reasons: list[str] = []
     plans = []
@@ -602,6 +736,8 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", cr
     fails = 0  # consecutive decisions without a feasible option (retries back off)
     next_improve = -math.inf
     improve_fails = 0
+    stash = None  # (plan, time) held before an evasive manoeuvre, to return to
+    next_resume = -math.inf
     in_episode = False  # strategy "none" / infeasible: log once per episode
     clipped = 0
     k = 0
@@ -612,7 +748,7 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", cr
             # done once at the goal and slow enough to stop within one step (the last row is at
             # rest); otherwise keep tracking the goal pose a few more steps
             gap = float(np.hypot(*(pose[:2] - [plan.x[-1], plan.y[-1]])))
-            slow = max(abs(prev[0]), abs(prev[1])) <= robot.max_wheel_accel_mps2 * Ts * (1 - 1e-9)
+            slow = _rest_reachable(prev, prev2, robot, jfilter is not None)
             if (gap < 0.005 and slow) or (t > plan.t_end + 10.0 and slow):
                 break
         if t > t_limit:
@@ -630,8 +766,20 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", cr
                                "action": "none", "solve_time_s": 0.0, "reason": msg, "time_loss_s": 0.0})
         # the command for [t_k, t_k+1) follows the current plan
         ref = plan.sample(t + Ts)[0, :3]
-        vr, vl, was_clipped = _step_command(pose, ref, prev, robot)
-        clipped += was_clipped
+        ref_now = plan.sample(t)[0, :3]
+        if math.isinf(plan.t_end) and t + Ts > plan.t_last and _parked(pose, ref):
+            # holding at a refuge: stay put (a deadbeat pose correction at rest would have to
+            # turn on the spot to fix a lateral error of millimetres, and cycles)
+            ref = ref_now = pose.copy()
+        if jfilter is None:
+            vr, vl, was_clipped = _step_command(pose, ref, prev, robot)
+            clipped += was_clipped
+        else:
+            target = _jerk_target(pose, ref_now, ref, robot, jerk_feedback_gain)
+            (vr, vl), acc = jfilter.step(prev, acc, target)
+            change = max(abs(vr - target[0]), abs(vl - target[1]))
+            filtered += change > 1e-9
+            max_change = max(max_change, change)
         nxt = integrate_arcs(pose, [vr], [vl], Ts, D)[1]
         # monitor (Eqs 5-6) on the plan from t_k+1, with the observation at t_k
         if K:
@@ -652,32 +800,73 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", cr
                     in_episode = True
             elif trig:
                 t_dec = time.perf_counter()
-                state = {"pose": nxt, "wheels": (vr, vl)}
-                chosen, options = decide(strategy, plan, obs, t1, state, ctx)
+                state = {"pose": nxt, "wheels": (vr, vl), "history": np.array(poses[-150:])[:, :2]}
+                chosen, options = decide(strategy, plan, obs, t1, state, ctx, current_min_m=float(d_pred[i_min]))
                 solve = time.perf_counter() - t_dec
                 ev = {"t_s": round(t, 6), "obstacle": i_min, "predicted_min_distance_m": round(float(d_pred[i_min]), 6),
                       "predicted_at_s": round(float(t_pred[i_min]), 6), "solve_time_s": solve,
                       "options": [o.to_dict() for o in options]}
                 if chosen is not None:
-                    fails = 0
+                    mode = chosen.detail.get("mode")
+                    if mode == "evade" and stash is None:
+                        # the plan to return to once the obstacle has passed, and where it was left
+                        stash = (plan, t1, len(poses))
+                        next_resume = t + retry_s
                     plan = chosen.plan
                     ev.update(action=chosen.action, time_loss_s=_num(chosen.time_loss_s),
-                              new_predicted_min_distance_m=_num(chosen.predicted_min_distance_m),
-                              reason=_choice_reason(strategy, chosen, options))
-                    plans.append({"t_s": t1, "action": chosen.action, "kind": plan.kind,
-                                  "polyline": plan.polyline()[int(round((t1 - plan.t0) / plan.h)):]})
-                    in_episode = False
+                              new_predicted_min_distance_m=_num(chosen.predicted_min_distance_m))
+                    if mode in ("evade", "resume"):
+                        ev["mode"] = mode
+                    plans.append(_plan_record(t1, plan, chosen.action))
+                    if chosen.feasible:
+                        fails = 0
+                        ev["reason"] = _choice_reason(strategy, chosen, options)
+                        in_episode = False
+                    else:
+                        # best effort: keep deciding, as after a trigger with no option at all
+                        fails += 1
+                        retry_at = t + (Ts if ctx.pending_evade else min(retry_s * 2 ** max(fails - 2, 0), 3 * retry_s))
+                        why = "; ".join(_why_not(options))
+                        ev["best_effort"] = True
+                        ev["reason"] = (f"no option keeps N = {N:.3f} m ({why}); best effort: {chosen.action}"
+                                        f"{' (' + mode + ')' if mode else ''} predicted at "
+                                        f"{chosen.predicted_min_distance_m:.3f} m against {d_pred[i_min]:.3f} m for "
+                                        f"the plan: the safety distance will be breached by "
+                                        f"{N - chosen.predicted_min_distance_m:.3f} m")
+                        in_episode = True
+                    if not math.isinf(plan.t_end):
+                        stash = None
                 else:
                     fails += 1
-                    retry_at = t + min(retry_s * 2 ** max(fails - 2, 0), 3 * retry_s)
+                    retry_at = t + (Ts if ctx.pending_evade else min(retry_s * 2 ** max(fails - 2, 0), 3 * retry_s))
                     why = "; ".join(_why_not(options)) or "no option evaluated"
                     ev.update(action="none", time_loss_s=0.0,
                               reason=(f"no option keeps N = {N:.3f} m ({why}); keeping the plan: the safety "
                                       f"distance will be breached (predicted {d_pred[i_min]:.3f} m, "
-                                      f"{N - d_pred[i_min]:.3f} m short)"))
+                                      f"{N - d_pred[i_min]:.3f} m short)"
+                                      + ("; evasive manoeuvres are tried at the next sample" if ctx.pending_evade else "")))
                     in_episode = True
                 events.append(ev)
+            elif stash is not None and math.isinf(plan.t_end) and t >= next_resume - 1e-9:
+                # holding at (or heading for) a refuge: return to the path once that keeps N
+                from .replan import resume_option
+
+                next_resume = t + Ts
+                t_dec = time.perf_counter()
+                opt = resume_option(stash[0], stash[1], obs, t1, {"pose": nxt, "wheels": (vr, vl),
+                                                                   "retrace": np.array(poses[stash[2]:] + [nxt])}, ctx)
+                solve = time.perf_counter() - t_dec
+                if opt.feasible:
+                    plan = opt.plan
+                    stash = None
+                    events.append(_replan_event(
+                        t, i_min, d_pred, t_pred, solve, opt, "resume",
+                        f"return to the path: the obstacle has passed the refuge; {opt.time_loss_s:.2f} s behind the "
+                        f"plan held before the evasive manoeuvre (predicted min distance "
+                        f"{opt.predicted_min_distance_m:.3f} m)", mode="resume"))
+                    plans.append(_plan_record(t1, plan))
             elif (improve and strategy in ("auto", "replan") and plan.kind != "nominal" and improve_fails < 4
+                  and not math.isinf(plan.t_end)
                   and plan.t_end - nom.t_end > improve_min_loss_s and t >= next_improve - 1e-9):
                 # the plan keeps N but is late: try to re-optimise the remaining delay away
                 # (at most 4 unsuccessful tries in a row)
@@ -692,21 +881,15 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", cr
                     improve_fails = 0
                     late = plan.t_end - nom.t_end
                     plan = opt.plan
-                    events.append({"t_s": round(t, 6), "obstacle": i_min,
-                                   "predicted_min_distance_m": round(float(d_pred[i_min]), 6),
-                                   "predicted_at_s": round(float(t_pred[i_min]), 6), "solve_time_s": solve,
-                                   "options": [opt.to_dict()], "action": "replan", "trigger": "improve",
-                                   "time_loss_s": _num(opt.time_loss_s),
-                                   "new_predicted_min_distance_m": _num(opt.predicted_min_distance_m),
-                                   "reason": (f"improvement: the plan kept N but arrived {late:.2f} s "
-                                              f"after the nominal; the re-optimised window gains "
-                                              f"{-opt.time_loss_s:.2f} s (predicted min distance "
-                                              f"{opt.predicted_min_distance_m:.3f} m)")})
-                    plans.append({"t_s": t1, "action": "replan", "kind": plan.kind,
-                                  "polyline": plan.polyline()[int(round((t1 - plan.t0) / plan.h)):]})
+                    events.append(_replan_event(
+                        t, i_min, d_pred, t_pred, solve, opt, "improve",
+                        f"improvement: the plan kept N but arrived {late:.2f} s after the nominal; the re-optimised "
+                        f"window gains {-opt.time_loss_s:.2f} s (predicted min distance "
+                        f"{opt.predicted_min_distance_m:.3f} m)"))
+                    plans.append(_plan_record(t1, plan))
         vr_cmd.append(vr)
         vl_cmd.append(vl)
-        prev = (vr, vl)
+        prev2, prev = prev, (vr, vl)
         pose = nxt
         poses.append(pose.copy())
         k += 1
@@ -719,7 +902,7 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", cr
     w_a = (vr_a - vl_a) / D
     t_rows = Ts * np.arange(len(poses_a))
     profile = WheelProfile.from_commands(t_rows, poses_a, v_a, w_a, robot)
-    check = check_profile(profile, robot, initial_wheel_speeds=(0.0, 0.0))
+    check = check_profile(profile, robot, jerk=bool(jerk_limited), initial_wheel_speeds=(0.0, 0.0))
 
     # executed distances on a fine grid along the arcs
     tf, xyf = _fine_executed(poses_a, vr_a[:-1], vl_a[:-1], Ts, D)
@@ -769,23 +952,44 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", cr
         "final_position_error_m": goal_err,
         "events": events,
         "n_triggers": len(solves),
+        "evasive_manoeuvres": sum(1 for e in events if e.get("mode") == "evade"),
+        "best_effort_decisions": sum(1 for e in events if e.get("best_effort")),
         "actions": acts,
         "solve_time_s": {"median": float(np.median(solves)) if solves else 0.0,
                          "max": float(np.max(solves)) if solves else 0.0, "n": len(solves)},
         "profile_check": {"ok": bool(check.ok), "reasons": list(check.reasons),
                           "max_wheel_speed_mps": check.max_wheel_speed_mps,
                           "max_wheel_accel_mps2": check.max_wheel_accel_mps2,
+                          "max_wheel_jerk_mps3": check.max_wheel_jerk_mps3,
                           "reintegration_error_m": check.reintegration_error_m},
         "clipped_commands": int(clipped),
+        "filtered_commands": int(filtered),
+        "max_filter_change_mps": max_change,
         "reasons": reasons,
         "settings": {"cruise_fraction": nom_info.get("cruise_fraction", cruise_fraction), "horizon_s": horizon_s,
                      "margin_m": margin_m, "window_s": ctx.window_s, "rescale_direction": rescale_direction,
-                     "sample_time_s": Ts, "qp_backend": qp_backend},
+                     "sample_time_s": Ts, "qp_backend": qp_backend, "jerk_limited": bool(jerk_limited),
+                     "jerk_feedback_gain": jerk_feedback_gain,
+                     "evade": bool(evade)},
         "wall_time_s": time.perf_counter() - t_wall,
     }
     return AvoidanceRun(profile=profile, check=check, nominal_profile=nom_profile, summary=summary,
                         obstacle_tracks=tracks, distance_t_s=tf, distance_m=dist, executed_path_m=xyf,
                         nominal_path_m=nom.polyline(), plans=tuple(plans))
+
+
+def _replan_event(t, i_min, d_pred, t_pred, solve, opt: Option, trigger: str, reason: str, **extra) -> dict:
+    """The event of a re-optimisation adopted outside a trigger (``improve``, ``resume``)."""
+    return {"t_s": round(t, 6), "obstacle": i_min, "predicted_min_distance_m": round(float(d_pred[i_min]), 6),
+            "predicted_at_s": round(float(t_pred[i_min]), 6), "solve_time_s": solve, "options": [opt.to_dict()],
+            "action": "replan", "trigger": trigger, **extra, "time_loss_s": _num(opt.time_loss_s),
+            "new_predicted_min_distance_m": _num(opt.predicted_min_distance_m), "reason": reason}
+
+
+def _plan_record(t1: float, plan: Trajectory, action: str = "replan") -> dict:
+    """An adopted plan from ``t1`` on, for figures."""
+    return {"t_s": t1, "action": action, "kind": plan.kind,
+            "polyline": plan.polyline()[int(round((t1 - plan.t0) / plan.h)):]}
 
 
 def _why_not(options: list[Option]) -> list[str]:

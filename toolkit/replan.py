@@ -42,11 +42,23 @@ commands are re-integrated with :func:`toolkit.kinematics.integrate_arcs`, the w
 against the static scenario (continuous segments), the wheel limits are re-checked, the
 new plan must end at the goal and its predicted clearance is verified
 (:func:`toolkit.dynamic.verify_plan`).
+
+Evasive manoeuvres and the return (beyond the paper, :func:`evade_options`,
+:func:`resume_option`): the same NLP, with reversing allowed (``V_R + V_L >= -2 v_wheel``
+instead of ``>= 0``), rejoins a plan that *holds* at a refuge off the path
+(:func:`refuge_candidates`: to the sides, diagonally back, straight back, or back along the
+way driven; inside the bounds with the static clearance; scored by the predicted closest
+approach; nearest roomy refuge first), verified over a longer span (the hold), and later
+rejoins the plan held before the manoeuvre, delayed, from the refuge (starts: the way back
+retraced, or a straight blend; each attempt capped at the iteration limit and continued
+from its iterate at the next sample). A static obstacle that a certificate found entered is
+constrained in every later solve of the run (the six nearest can miss one in clutter).
 """
 from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -54,7 +66,8 @@ from .dynamic import SUBSTEPS, Option, Trajectory, verify_plan
 from .geometry import certify, polyline_point_distance
 from .kinematics import arc_commands, body_to_wheel_speeds, integrate_arcs
 
-__all__ = ["ReplanNLP", "replan_option"]
+__all__ = ["ReplanNLP", "replan_option", "evade_options", "resume_option", "refuge_candidates",
+           "hold_trajectory"]
 
 _CACHE: dict = {}
 
@@ -93,6 +106,7 @@ class ReplanNLP:
         self.n_tail = int(max(1, round(tail_s / self.Ts)))
         self._opti = None
         self.last = None  # previous solution: (t_start, X, U)
+        self.force_static: set = set()
 
     def prepare(self) -> "ReplanNLP":
         """Build the NLP and run one throw-away solve (CasADi's first call sets up the
@@ -123,6 +137,7 @@ class ReplanNLP:
             opti.set_value(o["ref"], np.vstack([xs, 0 * xs]))
             opti.set_value(o["w_ref"], 1e-3)
             opti.set_value(o["loss_per_z"], Ts)
+            opti.set_value(o["fwd_lo"], 0.0)
             opti.set_initial(o["X"], np.vstack([xs, 0 * xs, 0 * xs]))
             opti.set_initial(o["U"], np.full((2, M), v))
             opti.set_initial(o["z"], 0.6 * M)
@@ -177,7 +192,8 @@ class ReplanNLP:
             opti.subject_to(X[1, j + 1] == X[1, j] + chord * ca.sin(mid))
             opti.subject_to(X[2, j + 1] == X[2, j] + 2 * a)
         opti.subject_to(opti.bounded(-vlim, ca.vec(U), vlim))
-        opti.subject_to(U[0, :] + U[1, :] >= 0)
+        fwd_lo = opti.parameter()  # lower bound on V_R + V_L: 0 drives forward only, -2 vlim may reverse
+        opti.subject_to(U[0, :] + U[1, :] >= fwd_lo)
         opti.subject_to(opti.bounded(-dlim, U[:, 0] - u_prev, dlim))
         opti.subject_to(opti.bounded(-dlim, ca.vec(U[:, 1:] - U[:, :-1]), dlim))
         # moving obstacles at the nodes, soft with an L1 penalty (always feasible, so IPOPT
@@ -232,12 +248,13 @@ class ReplanNLP:
                      "constr_viol_tol": 1e-7})
         self._opti = {"opti": opti, "X": X, "U": U, "z": z, "slack": slack, "slack_t": slack_t, "z_step": z_step, "p0": p0, "u_prev": u_prev, "obs": obs,
                       "need2": need2, "st": st, "box": box, "plan": plan, "z_lo": z_lo, "z_hi": z_hi,
-                      "z_half": z_half, "ref": ref, "w_ref": w_ref, "loss_per_z": loss_per_z}
+                      "z_half": z_half, "ref": ref, "w_ref": w_ref, "loss_per_z": loss_per_z, "fwd_lo": fwd_lo}
         _CACHE[key] = self._opti
 
     # -- solve
     def solve(self, plan: Trajectory, obs, t_start: float, pose0, u_prev, need_m: float, scenario,
-              hints=(), pre=(), static_margin_m: float = 0.01, budget_iterations: int | None = None):
+              hints=(), pre=(), static_margin_m: float = 0.01, budget_iterations: int | None = None,
+              reverse: bool = False, use_previous: bool = True, starts=()):
         """Solve the window NLP from one or more starts.
 
         Starts, in order: each of ``pre`` (other plans from the same state, e.g. a re-timed
@@ -247,7 +264,9 @@ class ReplanNLP:
         begins once ``budget_iterations`` IPOPT iterations are used (iteration counts, not
         clock time, so that a run is deterministic whatever the machine's load). A start from another plan re-optimises the window
         of *that* plan and rejoins it (a feasible re-timed plan is then a feasible start, and
-        the NLP can only improve on it). The best result (no slack left, then the earliest
+        the NLP can only improve on it). ``starts``: explicit ``(name, base, (X, U, tau_e))``
+        starts tried first (the evasive manoeuvres); ``reverse``: the body speed may be
+        negative (the robot may back up); ``use_previous``: try the previous solution. The best result (no slack left, then the earliest
         arrival) is returned as a dict with ``ok``, ``status``, ``U`` (M, 2), ``X``, ``tau_e``
         (rejoin time on ``base``), ``base`` (the trajectory rejoined), ``arrival_s``,
         ``slack_m2`` (largest obstacle-constraint slack), ``iterations``, ``solve_time_s``,
@@ -273,9 +292,10 @@ class ReplanNLP:
         opti.set_value(o["need2"], need_m**2)
         opti.set_value(o["box"], np.array([b[0] + 1e-3, b[1] - 1e-3, b[2] + 1e-3, b[3] - 1e-3]))
         opti.set_value(o["w_ref"], 1e-3)
+        opti.set_value(o["fwd_lo"], -2.0 * self.robot.max_wheel_speed_mps if reverse else 0.0)
 
         starts_in = []
-        if self.last is not None:
+        if self.last is not None and use_previous:
             t_last, X_last, U_last, tau_e_last = self.last
             n_sh = int(round((t_start - t_last) / Ts))
             if 0 <= n_sh < M // 2:
@@ -283,10 +303,10 @@ class ReplanNLP:
                 U_g = np.concatenate([U_last[:, n_sh:], np.repeat(U_last[:, -1:], n_sh, axis=1)], axis=1)
                 X_g[:, 0] = pose0
                 starts_in.append(("previous", plan, (X_g, U_g, tau_e_last + n_sh * Ts)))
-        if not starts_in:
+        if not starts_in and plan is not None:
             starts_in.append(("plan", plan, None))
         budget = self.budget_iterations if budget_iterations is None else int(budget_iterations)
-        starts_in = ([(f"retimed{i}", h, None) for i, h in enumerate(pre)] + starts_in
+        starts_in = (list(starts) + [(f"retimed{i}", h, None) for i, h in enumerate(pre)] + starts_in
                      + [(f"hint{i}", h, None) for i, h in enumerate(hints)])
         best = None
         starts = []
@@ -294,7 +314,8 @@ class ReplanNLP:
             if starts and sum(x["iterations"] for x in starts) >= budget:
                 break
             t_s = time.perf_counter()
-            tau_a, dz, z_hi, shift = self._set_base(base, t_start, pose0, scenario, static_margin_m)
+            near = None if guess is None else np.asarray(guess[0])[:2].T
+            tau_a, dz, z_hi, shift = self._set_base(base, t_start, pose0, scenario, static_margin_m, near)
             if guess is None:
                 X_g, U_g = self._guess_from(base, t_start, pose0, shift)
                 z_g = (t_start + M * Ts - tau_a) / dz
@@ -351,7 +372,7 @@ class ReplanNLP:
                 best["reason"] = (f"no re-optimised window keeps N + margin (best local solution {gap:.3f} m short)")
         return best
 
-    def _set_base(self, base: Trajectory, t_start, pose0, scenario, static_margin_m):
+    def _set_base(self, base: Trajectory, t_start, pose0, scenario, static_margin_m, near_xy=None):
         """Parameters that depend on the trajectory rejoined: its samples for the rejoin
         (between delaying by 0.9 T_w and advancing by 0.45 T_w, padded by one sample at the
         start and covering the tail after the latest rejoin), the static obstacles near its
@@ -382,10 +403,16 @@ class ReplanNLP:
         if len(scenario.obstacles):
             c = scenario.centers_m
             rad = scenario.inflated_radii_m + static_margin_m
+            # near the base's window, the robot and the start's guess (a manoeuvre off the path)
             win = base.sample(np.linspace(t_start, hi, 60))[:, :2]
-            gap = polyline_point_distance(win, c) - rad
+            gap = polyline_point_distance(np.vstack([pose0[None, :2], win]), c) - rad
+            if near_xy is not None:
+                gap = np.minimum(gap, polyline_point_distance(np.vstack([pose0[None, :2], near_xy]), c) - rad)
             order = np.argsort(gap)
-            order = order[gap[order] < self.static_reach_m][:S]
+            order = order[gap[order] < self.static_reach_m]
+            # obstacles a certificate found entered come first (the nearest six can miss one)
+            forced = [k for k in sorted(self.force_static) if gap[k] < 2 * self.static_reach_m]
+            order = np.array(forced + [k for k in order if k not in forced], dtype=int)[:S]
             st[0, :len(order)] = c[order, 0]
             st[1, :len(order)] = c[order, 1]
             st[2, :len(order)] = rad[order]
@@ -516,8 +543,7 @@ def replan_option(plan: Trajectory, obs, t_start: float, state: dict, ctx) -> Op
     t0 = time.perf_counter()
     nlp: ReplanNLP = ctx.nlp
     robot = ctx.robot
-    N = ctx.safety_m
-    need = N + 0.6 * ctx.margin_m  # re-timed starts plan for N + margin; accepted at N + margin/2
+    need = ctx.safety_m + 0.6 * ctx.margin_m  # re-timed starts plan for N + margin; accepted at N + margin/2
     if len(obs.positions) > nlp.K:
         return Option("replan", False, reason=f"more moving obstacles ({len(obs.positions)}) than the NLP handles",
                       solve_time_s=time.perf_counter() - t0)
@@ -528,39 +554,281 @@ def replan_option(plan: Trajectory, obs, t_start: float, state: dict, ctx) -> Op
     pre = tuple(state.get("hints", ()))[:1]
     post = (deflected_start(plan, obs, t_start, nlp.M * nlp.Ts, need),)
     res = nlp.solve(plan, obs, t_start, state["pose"], state["wheels"], need, ctx.scenario, hints=post, pre=pre)
-    if not res["ok"]:
-        return Option("replan", False, reason=res["reason"], solve_time_s=time.perf_counter() - t0,
-                      detail={"status": res["status"], "starts": res.get("starts")})
+    return _checked_option(res, plan, obs, t_start, state, ctx, t0)
+
+
+def _checked_option(res: dict, plan: Trajectory, obs, t_start: float, state: dict, ctx, t0: float, *,
+                    mode: str = "replan", goal_xy=None, verify_s: float | None = None,
+                    loss_ref_s: float | None = None) -> Option:
+    """An NLP answer checked independently of the NLP: the commands re-integrated with the
+    exact-arc model, the wheel limits, the window path certified against the static
+    scenario, the rejoin, the end at the goal (``goal_xy``, default the end of ``plan``; None
+    with ``mode="evade"``: the plan ends in a hold) and the predicted clearance over
+    ``verify_s`` (default ``ctx.verify_s``).
+
+    The option is *feasible* if it keeps ``N + margin/2`` on the prediction; an answer that
+    passes every other check but not the clearance is kept as a *usable* plan (a best effort
+    when no option keeps N, with the predicted shortfall)."""
+    robot = ctx.robot
+    N = ctx.safety_m
+    detail = {"mode": mode, "status": res["status"], "starts": res.get("starts")}
+    if not (res["ok"] or res.get("converged") or res.get("inf_pr", math.inf) < 1e-7):
+        return Option("replan", False, reason=res["reason"], solve_time_s=time.perf_counter() - t0, detail=detail)
     U = res["U"]
-    # independent checks of the NLP's answer
     vmax = float(np.max(np.abs(U)))
     dU = np.abs(np.diff(np.vstack([np.asarray(state["wheels"])[None], U]), axis=0)) / robot.sample_time_s
     if vmax > robot.max_wheel_speed_mps * (1 + 1e-6) or float(dU.max()) > robot.max_wheel_accel_mps2 * (1 + 1e-6):
         return Option("replan", False, reason="NLP commands exceed the wheel limits",
-                      solve_time_s=time.perf_counter() - t0)
+                      solve_time_s=time.perf_counter() - t0, detail=detail)
     base = res["base"]
-    new, dense = _window_trajectory(base, t_start, state["pose"], U, res["tau_e"])
+    new, dense = _window_trajectory(base, t_start, state["pose"], U, res["tau_e"], kind=mode)
     sc = ctx.scenario
     local = sc.with_changes(start_m=(float(dense[0, 0]), float(dense[0, 1])),
                             goal_m=(float(dense[-1, 0]), float(dense[-1, 1])))
     cert = certify(dense, local)
     if not cert.valid:
+        if cert.closest_obstacle is not None and cert.min_clearance_m < 0:
+            ctx.nlp.force_static.add(int(cert.closest_obstacle))  # constrained from the next solve on
         return Option("replan", False, reason=f"window path not certified: {cert.reason}",
-                      solve_time_s=time.perf_counter() - t0)
+                      solve_time_s=time.perf_counter() - t0, detail=detail)
     # the rejoin: the end pose must match the plan there
     end_gap = float(np.hypot(*(dense[-1] - base.sample(res["tau_e"])[0, :2])))
     if end_gap > 0.01:
         return Option("replan", False, reason=f"window misses the rejoin point by {end_gap:.3f} m",
-                      solve_time_s=time.perf_counter() - t0)
-    goal_gap = float(np.hypot(new.x[-1] - plan.x[-1], new.y[-1] - plan.y[-1]))
-    if goal_gap > 0.01:
-        return Option("replan", False, reason=f"re-optimised plan ends {goal_gap:.3f} m from the goal",
-                      solve_time_s=time.perf_counter() - t0)
-    ok, dmin = verify_plan(new, obs, t_start, ctx.verify_s, N + 0.5 * ctx.margin_m)
-    loss = new.t_end - plan.t_end
-    return Option("replan", ok, plan=new if ok else None, time_loss_s=loss, predicted_min_distance_m=dmin,
+                      solve_time_s=time.perf_counter() - t0, detail=detail)
+    if mode != "evade":
+        gx, gy = (plan.x[-1], plan.y[-1]) if goal_xy is None else goal_xy
+        goal_gap = float(np.hypot(new.x[-1] - gx, new.y[-1] - gy))
+        if goal_gap > 0.01:
+            return Option("replan", False, reason=f"re-optimised plan ends {goal_gap:.3f} m from the goal",
+                          solve_time_s=time.perf_counter() - t0, detail=detail)
+    ok, dmin = verify_plan(new, obs, t_start, ctx.verify_s if verify_s is None else verify_s, N + 0.5 * ctx.margin_m)
+    ok = ok and res["ok"]
+    loss = new.t_end - (plan.t_end if loss_ref_s is None else loss_ref_s)
+    detail.update(ipopt_status=res["status"], iterations=res["iterations"], nlp_time_s=res["solve_time_s"],
+                  window_clearance_m=cert.min_clearance_m)
+    what = {"evade": "evasive manoeuvre", "resume": "return to the path"}.get(mode, "re-optimised plan")
+    return Option("replan", ok, plan=new, usable=True, time_loss_s=loss, predicted_min_distance_m=dmin,
                   solve_time_s=time.perf_counter() - t0,
-                  reason="" if ok else f"re-optimised plan predicted at {dmin:.3f} m < N + margin/2",
-                  detail={"ipopt_status": res["status"], "iterations": res["iterations"], "starts": res.get("starts"),
-                          "nlp_time_s": res["solve_time_s"], "window_clearance_m": cert.min_clearance_m})
+                  reason="" if ok else f"{what} predicted at {dmin:.3f} m < N + margin/2", detail=detail)
 
+
+# ----------------------------------------------------------------------------- evade and resume
+
+
+def hold_trajectory(pose, t0: float, h: float, duration_s: float, wheel_base_m: float,
+                    kind: str = "hold") -> Trajectory:
+    """At rest at ``pose`` from ``t0`` on (``t_end`` infinite: the plan does not reach the goal)."""
+    n = int(math.ceil(duration_s / h)) + 1
+    z = np.zeros(n)
+    return Trajectory(t0, h, z + pose[0], z + pose[1], z + pose[2], z, z, math.inf, wheel_base_m, kind)
+
+
+def refuge_candidates(pose, obs, t_start: float, ctx, history_xy=None, hold_s: float = 18.0,
+                      need_m: float | None = None):
+    """Candidate refuges for an evasive manoeuvre, best first: ``[(pose (3,), score_m, backing,
+    route (n, 2))]``.
+
+    Candidates: points 0.8-3 m from the robot to its sides, diagonally back and straight
+    back, and points 1-4 m back along the path it has driven (``history_xy``, oldest first).
+    Kept if inside the bounds and if the straight route (or the driven path) to them keeps
+    the static clearance. Score: the predicted closest approach (constant velocity) of the
+    moving obstacles to a robot that moves along the route at 0.3 m/s after 0.4 s and then
+    holds there for ``hold_s`` (sampled every 0.2 s); refuges that score at least ``need_m + 0.25`` (default
+    ``N + margin``) come first, nearest first (the way back must fit in one window), then
+    the others, best score first. The refuge heading is the route's last direction (``backing``:
+    reached in reverse, facing the way it came)."""
+    sc = ctx.scenario
+    need_m = ctx.safety_m + ctx.margin_m if need_m is None else float(need_m)
+    p = np.asarray(pose[:2], dtype=float)
+    th = float(pose[2])
+    routes = []
+    for deg in (90, -90, 135, -135, 180, 60, -60):
+        a = th + math.radians(deg)
+        for d in (0.8, 1.3, 2.0, 3.0):
+            routes.append((np.array([p, p + d * np.array([math.cos(a), math.sin(a)])]), abs(deg) > 90))
+    if history_xy is not None and len(history_xy) > 2:
+        back = np.asarray(history_xy, dtype=float)[::-1]
+        back = np.vstack([p, back[np.hypot(*(back - p).T) > 1e-6]]) if len(back) else p[None]
+        seg = np.hypot(*np.diff(back, axis=0).T)
+        s = np.concatenate([[0.0], np.cumsum(seg)])
+        for d in (1.0, 2.0, 3.0, 4.0):
+            if s[-1] >= d - 1e-9:
+                m = int(np.searchsorted(s, d))
+                r = back[m - 1] + (back[m] - back[m - 1]) * ((d - s[m - 1]) / max(seg[m - 1], 1e-12))
+                routes.append((np.vstack([back[:m], r]), True))
+    b = sc.bounds_m
+    r_bot = 0.05
+    out = []
+    t = t_start + 0.2 * np.arange(int(hold_s / 0.2) + 1)
+    pred = obs.predict(t)  # (K, M, 2)
+    for route, backing in routes:
+        end = route[-1]
+        if not (b[0] + r_bot <= end[0] <= b[1] - r_bot and b[2] + r_bot <= end[1] <= b[3] - r_bot):
+            continue
+        if len(sc.obstacles):
+            gap = polyline_point_distance(route, sc.centers_m) - sc.inflated_radii_m
+            if float(gap.min()) < 0.03:
+                continue
+        seg = np.hypot(*np.diff(route, axis=0).T)
+        s = np.concatenate([[0.0], np.cumsum(seg)])
+        along = np.clip(0.3 * (t - t_start - 0.4), 0.0, s[-1])
+        xy = np.column_stack([np.interp(along, s, route[:, 0]), np.interp(along, s, route[:, 1])])
+        score = float(np.min(np.hypot(*(xy[None] - pred).transpose(2, 0, 1)))) if len(pred) else math.inf
+        last = route[-1] - route[-2]
+        head = math.atan2(last[1], last[0]) + (math.pi if backing else 0.0)
+        out.append((np.array([end[0], end[1], head]), score, backing, route))
+    # refuges with room to spare (score >= need + 0.25 m) nearest first: the way back must fit in
+    # one window; then the others, safest first
+    safe = need_m + 0.25
+    out.sort(key=lambda c: (0, _route_length(c[3])) if c[1] >= safe else (1, -c[1]))
+    return out
+
+
+def _route_length(route: np.ndarray) -> float:
+    return float(np.sum(np.hypot(*np.diff(route, axis=0).T)))
+
+
+def _route_guess(route: np.ndarray, pose0, backing: bool, M: int, Ts: float, v_mps: float = 0.3):
+    """Nodes ``(3, M + 1)`` moving along ``route`` at ``v_mps`` from ``pose0`` and then holding."""
+    seg = np.hypot(*np.diff(route, axis=0).T)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    along = np.clip(v_mps * Ts * np.arange(M + 1), 0.0, s[-1])
+    x = np.interp(along, s, route[:, 0])
+    y = np.interp(along, s, route[:, 1])
+    hd = np.arctan2(np.gradient(y), np.gradient(x)) + (math.pi if backing else 0.0)
+    still = np.hypot(np.gradient(x), np.gradient(y)) < 1e-9
+    hd = np.where(still, np.nan, hd)
+    # hold the last heading where the guess is at rest, start from the robot's heading
+    last = hd[~np.isnan(hd)][-1] if np.any(~np.isnan(hd)) else pose0[2]
+    hd = np.where(np.isnan(hd), last, hd)
+    hd[0] = pose0[2]
+    hd = pose0[2] + np.unwrap(hd - pose0[2])
+    return np.vstack([x, y, hd])
+
+
+def evade_options(plan: Trajectory, obs, t_start: float, state: dict, ctx, max_starts: int = 3) -> list[Option]:
+    """Evasive manoeuvres (beyond the paper): when neither re-timing nor re-optimising the
+    window keeps N, move to a *refuge* off the path (to a side, or back, reversing if need
+    be: the NLP with ``reverse=True``), hold there, and return to the path once the obstacle
+    has passed (:func:`resume_option`). The NLP rejoins a plan that holds at the refuge; the
+    refuges are tried best first (:func:`refuge_candidates`) until one keeps N on the
+    prediction over the window and a long hold after it (``ctx.verify_s + 6 s``); every
+    answer is checked as in :func:`_checked_option`. Action ``replan``, mode ``evade``."""
+    t0 = time.perf_counter()
+    nlp: ReplanNLP = ctx.nlp
+    if len(obs.positions) > nlp.K:
+        return [Option("replan", False, reason="more moving obstacles than the NLP handles", detail={"mode": "evade"})]
+    need = ctx.safety_m + 0.6 * ctx.margin_m
+    pose0 = np.asarray(state["pose"], dtype=float)
+    cands = refuge_candidates(pose0, obs, t_start, ctx, state.get("history"), hold_s=ctx.verify_s + 6.0,
+                              need_m=need)
+    M, Ts = nlp.M, nlp.Ts
+    span = 1.6 * M * Ts + nlp.n_tail * Ts + 2.0
+    out = []
+    used = 0
+    for pose_r, score, backing, route in cands[:max_starts]:
+        if used >= nlp.budget_iterations:
+            break
+        t1 = time.perf_counter()
+        hold = hold_trajectory(pose_r, t_start, plan.h, span, plan.wheel_base_m, "evade")
+        X_g = _route_guess(route, pose0, backing, M, Ts)
+        X_g[2, -1] = X_g[2, -2]
+        v_g, w_g, _ = arc_commands(X_g.T, Ts)
+        vr_g, vl_g = body_to_wheel_speeds(v_g, w_g, plan.wheel_base_m)
+        vmax = ctx.robot.max_wheel_speed_mps
+        U_g = np.clip(np.vstack([vr_g, vl_g]), -vmax, vmax)
+        res = nlp.solve(None, obs, t_start, pose0, state["wheels"], need, ctx.scenario, reverse=True,
+                        use_previous=False, budget_iterations=0,
+                        starts=[("refuge", hold, (X_g, U_g, t_start + M * Ts))])
+        used += res["iterations"]
+        opt = _checked_option(res, hold, obs, t_start, state, ctx, t1, mode="evade", verify_s=ctx.verify_s + 6.0)
+        opt.detail["refuge_m"] = [round(float(pose_r[0]), 3), round(float(pose_r[1]), 3)]
+        opt.detail["refuge_score_m"] = round(score, 3)
+        out.append(opt)
+        if opt.feasible:
+            break
+    if not out:
+        out.append(Option("replan", False, reason="no refuge within reach keeps the static clearance",
+                          solve_time_s=time.perf_counter() - t0, detail={"mode": "evade"}))
+    return out
+
+
+def resume_option(stash: Trajectory, tau_dep: float, obs, t_start: float, state: dict, ctx) -> Option:
+    """Return from a refuge to the path: the NLP (reversing allowed) from the robot's state
+    to the plan held before the evasive manoeuvre (``stash``, left at its time ``tau_dep``),
+    delayed so that its departure point is due now, rejoined 0.1-1.45 windows later and
+    driven to the goal; checked as in :func:`_checked_option`. Action ``replan``, mode
+    ``resume``; ``time_loss_s`` is the delay against ``stash``. Meant to be called at every
+    sample while holding: each attempt is capped at the NLP's iteration limit and the next
+    continues from its iterate (an anytime solve spread over samples, so each stays
+    within the sample time)."""
+    t0 = time.perf_counter()
+    nlp: ReplanNLP = ctx.nlp
+    need = ctx.safety_m + 0.6 * ctx.margin_m
+    shift = round((t_start - tau_dep) / stash.h) * stash.h
+    base = replace(stash, t0=stash.t0 + shift, t_end=stash.t_end + shift, kind="resume")
+    if base.t_end - t_start < 2 * ctx.robot.sample_time_s:
+        return Option("replan", False, reason="the stashed plan is over", detail={"mode": "resume"})
+    pose0 = np.asarray(state["pose"], dtype=float)
+    M, Ts = nlp.M, nlp.Ts
+    vmax = ctx.robot.max_wheel_speed_mps
+    dep = stash.sample(tau_dep)[0, :2]
+    # the way back: the poses driven since the departure, reversed (standstills dropped);
+    # driving them backwards is feasible (the exact-arc model is time-reversible)
+    retrace = None
+    if state.get("retrace") is not None and len(state["retrace"]) > 1:
+        r = np.asarray(state["retrace"], dtype=float)[::-1]
+        moved = np.concatenate([[True], np.hypot(*np.diff(r[:, :2], axis=0).T) > 1e-4])
+        r = r[moved]
+        if 2 <= len(r) <= M - 4:
+            retrace = r
+    last = getattr(nlp, "last_resume", None)
+    if last is not None and (last["stash"] is not stash or not 0 <= round((t_start - last["t"]) / Ts) < M // 2):
+        last = None
+    fresh_no = 0 if last is None else last["fresh_no"]
+    if last is not None and last["tries"] < 4:
+        back_s = last["back_s"]
+    elif retrace is not None and fresh_no % 2 == 0:
+        back_s = (len(retrace) - 1) * Ts
+    else:  # a straight drive back to the departure point at 0.45 m/s
+        back_s = round((float(np.hypot(*(dep - pose0[:2]))) / 0.45 + 0.5) / stash.h) * stash.h
+    # the stashed plan, due back at its departure point after the way back
+    late = replace(stash, t0=stash.t0 + shift + back_s, t_end=stash.t_end + shift + back_s)
+    # not before the path looks clear: that plan must keep N + margin on the prediction
+    clear, d_clear = verify_plan(late, obs, t_start + back_s, ctx.verify_s, need)
+    if not clear:
+        return Option("replan", False, reason=f"the path is not clear yet (predicted {d_clear:.3f} m)",
+                      predicted_min_distance_m=d_clear, detail={"mode": "resume"})
+    if last is not None and last["tries"] < 4:
+        # anytime: continue from the last attempt's iterate (converged or not), shifted to now;
+        # the rejoin stays at the same point of the path
+        n_sh = int(round((t_start - last["t"]) / Ts))
+        X_g = np.concatenate([last["X"][:, n_sh:], np.repeat(last["X"][:, -1:], n_sh, axis=1)], axis=1)
+        U_g = np.concatenate([last["U"][:, n_sh:], np.repeat(last["U"][:, -1:], n_sh, axis=1)], axis=1)
+        X_g[:, 0] = pose0
+        guess = (X_g, U_g, last["tau_e_stash"] + shift + back_s)
+        tries, fresh_no = last["tries"] + 1, last["fresh_no"]
+    else:
+        # a fresh start, alternately the way back then the plan, and a straight blend from
+        # the robot to the plan
+        Sb = late.sample(t_start + Ts * np.arange(M + 1))[:, :3].T
+        if retrace is not None and fresh_no % 2 == 0:
+            n_r = len(retrace)
+            X_g = Sb.copy()
+            X_g[:, :n_r] = retrace.T
+        else:
+            blend = np.clip(np.arange(M + 1) / (0.5 * M), 0.0, 1.0)[None]
+            X_g = (1 - blend) * pose0[:, None] + blend * Sb
+        X_g[:, 0] = pose0
+        X_g[2] = pose0[2] + np.unwrap(X_g[2] - pose0[2])
+        v_g, w_g, _ = arc_commands(X_g.T, Ts)
+        vr_g, vl_g = body_to_wheel_speeds(v_g, w_g, stash.wheel_base_m)
+        guess = (X_g, np.clip(np.vstack([vr_g, vl_g]), -vmax, vmax), t_start + M * Ts)
+        tries, fresh_no = 0, fresh_no + 1
+    res = nlp.solve(late, obs, t_start, pose0, state["wheels"], need, ctx.scenario, reverse=True,
+                    use_previous=False, budget_iterations=0, starts=[("resume", late, guess)])
+    nlp.last_resume = {"stash": stash, "t": t_start, "X": res["X"].T, "U": res["U"].T, "back_s": back_s,
+                       "tau_e_stash": res["tau_e"] - shift - back_s, "tries": 4 if res["converged"] else tries,
+                       "fresh_no": fresh_no}
+    return _checked_option(res, late, obs, t_start, state, ctx, t0, mode="resume", loss_ref_s=stash.t_end)

@@ -29,12 +29,24 @@ Variables: ``w_0..w_n`` (piecewise linear in ``tau``) and the arrival times ``T_
   ``lambda_1 sum (w')^2 dtau + lambda_2 sum (w'')^2 dtau`` (the penalty on ``w''`` keeps the
   speed changes jerk-limited in effect; the jerk is reported, not constrained).
 
+Before any solve, a choice of zones that the speed bounds alone cannot meet (the first,
+speed-only QP infeasible) is rejected exactly by interval propagation (:func:`_speed_feasible`,
+about 0.05 ms): on the encounter bench that is about 70 % of the choices that pass the zone
+checks, and OSQP took hundreds of iterations (0.5-8 ms) to call each one infeasible.
+
 Backends: ``"osqp"`` (default) calls OSQP directly: the problem is set up once per QP object
-(fixed sparsity), a re-solve only updates ``Px``, ``Ax``, ``l``, ``u`` and is warm-started
-(about 0.2-0.5 ms for 150 nodes); ``"cvxpy"`` builds the same QP once with
+(fixed sparsity; the workspaces of :func:`rescale_options`' keys in the constructor, under
+1 ms each), a re-solve only updates ``Px``, ``Ax``, ``l``, ``u`` and is warm-started. The
+speed-only first solve runs in a workspace of its own on the ``T`` and interval rows (a third
+of the rows, about 3 us per ADMM iteration against 6-9 us; median 300 iterations, about 1 ms
+for 101 nodes), the acceleration rounds warm from it (median 25 iterations, about 0.5 ms;
+long crawls reach the 1000-iteration cap, 5-7 ms). A whole trigger (:func:`rescale_options`,
+``bench/encounters.py --n 90``, its 381 decisions replayed, CPU time on 2 busy cores): median
+0.3 ms (most triggers have no choice the speed bounds can meet), 3.5 ms for the 109 that
+solve a QP, p99 15 ms, max 34 ms. ``"cvxpy"`` builds the same QP once with
 :class:`cvxpy.Parameter` data (DPP, so a re-solve does not rebuild it) and solves it with
-OSQP through cvxpy (about 4-6 ms, over the 5 ms budget of a trigger with its few SCP
-solves): it is the readable reference and is tested to give the same solution.
+OSQP through cvxpy (about 4-6 ms per solve, over the 5 ms budget of a trigger with its few
+SCP solves): it is the readable reference and is tested to give the same solution.
 """
 from __future__ import annotations
 
@@ -43,6 +55,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import osqp
 import scipy.sparse as sp
 
 from .dynamic import Option, Trajectory, predict_clearance, verify_plan
@@ -133,6 +146,20 @@ def _node_slowness(T: np.ndarray, dtau: float) -> np.ndarray:
     return w
 
 
+def _speed_feasible(T_lo, T_hi, d_lo, d_hi, tol_s: float = 1e-4) -> bool:
+    """Whether arrival times ``T`` exist with ``T_lo <= T <= T_hi`` and increments
+    ``d_lo <= diff(T) <= d_hi`` (the QP without its acceleration rows). Exact: the times
+    reachable at node ``i`` form the interval ``[a_i, b_i]``, ``a_i = max(a_i-1 + d_lo, T_lo_i)``
+    (in closed form ``C_i + max_k<=i (T_lo_k - C_k)``, ``C`` the cumulative ``d_lo``), likewise
+    ``b_i``; feasible iff every interval is non-empty (``tol_s``: rounding slack, inside the
+    violation of the arrival times the QP accepts)."""
+    C = np.concatenate([[0.0], np.cumsum(d_lo)])
+    D = np.concatenate([[0.0], np.cumsum(d_hi)])
+    a = C + np.maximum.accumulate(T_lo - C)
+    b = D + np.minimum.accumulate(T_hi - D)
+    return bool(np.all(a <= b + tol_s))
+
+
 def _accel_true(w, V, alpha, dtau):
     """True wheel acceleration of the warp (``w`` linear between nodes) at both ends of every
     interval: ``(2 wheels, 2 ends, n)``."""
@@ -181,7 +208,12 @@ class RescaleQP:
         self.w_max = float(w_max)
         self.scp_iterations = int(scp_iterations)
         self.damping = float(damping)
-        self.admm_budget = 3000  # OSQP iterations per solve() (about 15 ms): a real-time cap
+        self.admm_budget = 3000  # OSQP iterations per solve() (about 20 ms): a real-time cap
+        # read when a workspace is set up (those of rescale_options' keys: below, at construction)
+        self.osqp_settings = dict(verbose=False, eps_abs=1e-5, eps_rel=1e-5, max_iter=1000, polishing=True,
+                                  warm_starting=True, scaling=0, rho=1.0, eps_prim_inf=1e-5, eps_dual_inf=1e-5)
+        self.viol_tol = 2e-4
+        self.viol_tol_T_s = 1e-3
         n, n1 = self.n, self.n + 1
         D1 = sp.diags([-np.ones(n), np.ones(n)], [0, 1], shape=(n, n1))
         Dd = sp.diags([-np.ones(n - 1), np.ones(n - 1)], [0, 1], shape=(n - 1, n))
@@ -193,6 +225,7 @@ class RescaleQP:
         pat = sp.triu(sp.csc_matrix(np.abs(self._Q0) + np.abs(self._Q1) + np.abs(self._Q2))).tocsc()
         pat.sort_indices()
         self._P = pat
+        self._P_cache = (math.nan, None)
         self._P_rows = pat.indices.copy()
         self._P_cols = np.repeat(np.arange(n1), np.diff(pat.indptr))
         rows, cols = [], []
@@ -223,6 +256,8 @@ class RescaleQP:
                         ent_row.append(r - self._acc0); ent_m.append(j + e); ent_j.append(j); ent_c.append(c)
                     r += 1
         self._ent_row = np.array(ent_row)
+        self._row_wheel = np.repeat([0, 0, 1, 1], n)
+        self._row_node = np.tile(np.concatenate([np.arange(n), np.arange(1, n1)]), 2)
         self._ent_slot = np.array(ent_c) - (np.array(ent_j) - 1)  # 0..3: T_j-1 .. T_j+2
         self._ent_am = Mw[np.array(ent_m), np.array(ent_c)]
         self._ent_ad = Mw[np.array(ent_j) + 1, np.array(ent_c)] - Mw[np.array(ent_j), np.array(ent_c)]
@@ -232,41 +267,53 @@ class RescaleQP:
         A.sort_indices()
         self._A_perm = (A.data - 1).astype(int)
         self._A = A
+        k = n1 + 2 * n  # entries of the T and interval rows (the first ones in ``rows``)
+        A_s = sp.coo_matrix((order[:k], (rows[:k], cols[:k])), shape=(self._acc0, n1)).tocsc()
+        A_s.sort_indices()
+        self._A_speed_perm = (A_s.data - 1).astype(int)
+        self._A_speed = A_s
+        self._A_eval = {"full": A.copy(), "speed": A_s.copy()}  # for the violation check
+        self._pending: dict = {}
         self._solvers: dict = {}
         self._last: dict = {}
         self._cvx = None
+        if backend == "osqp":  # the workspaces of :func:`rescale_options`' keys, set up here (about
+            # 1 ms each) rather than in a trigger; a solve updates all their data
+            dtau = 0.08
+            Px, coef = self._P_values(dtau), np.ones(len(self._ent_row))
+            for key in ("before", "after", "mixed"):
+                for slot, A0, perm, m in (((key, "speed"), A_s, self._A_speed_perm, self._acc0),
+                                          (key, A, self._A_perm, self.m)):
+                    self._setup_osqp(slot, Px, self._q0, A0, self._A_values(coef, dtau, perm),
+                                     np.full(m, -np.inf), np.full(m, np.inf))
 
     # -- data
     def _P_values(self, dtau):
+        if self._P_cache[0] == dtau:  # the window is the same at most triggers
+            return self._P_cache[1]
         Q = (2.0 / dtau) * self._Q0 + (2.0 * self.lambda1 / dtau**3) * self._Q1 + (2.0 * self.lambda2 / dtau**5) * self._Q2
-        return Q[self._P_rows, self._P_cols]
+        self._P_cache = (dtau, Q[self._P_rows, self._P_cols])
+        return self._P_cache[1]
 
     def _accel_rows(self, wbar, sbar, V, alpha, dtau, a_limit):
         """Linearised wheel acceleration rows (m/s^2 units, not normalised: on this problem
         the raw rows converge fastest) around node slowness ``wbar`` (n + 1) and interval
         slopes ``sbar`` (n): the values of the accel entries (pattern order) and the bounds."""
-        n = self.n
-        j = np.arange(n)
-        g_w, g_s, const = [], [], []
-        for wheel in (0, 1):
-            for e in (0, 1):
-                m = j + e
-                a_p, Vw, we = alpha[wheel, m], V[wheel, m], wbar[m]
-                g0 = a_p / we**2 - Vw * sbar / we**3
-                gw = -2.0 * a_p / we**3 + 3.0 * Vw * sbar / we**4
-                gs = -Vw / we**3
-                g_w.append(gw)
-                g_s.append(gs)
-                const.append(g0 - gw * we - gs * sbar)
-        g_w, g_s, const = np.concatenate(g_w), np.concatenate(g_s), np.concatenate(const)
+        # rows in the order (wheel, end, interval j): node m = j + end
+        wh, m = self._row_wheel, self._row_node
+        a_p, Vw, we, sb = alpha[wh, m], V[wh, m], wbar[m], np.tile(sbar, 4)
+        g0 = a_p / we**2 - Vw * sb / we**3
+        g_w = -2.0 * a_p / we**3 + 3.0 * Vw * sb / we**4
+        g_s = -Vw / we**3
+        const = g0 - g_w * we - g_s * sb
         er = self._ent_row
         vals = g_w[er] * self._ent_am / dtau + g_s[er] * self._ent_ad / dtau**2
         return vals, -a_limit - const, a_limit - const
 
-    def _A_values(self, coef, dtau):
+    def _A_values(self, coef, dtau, perm=None):
         n, n1 = self.n, self.n + 1
         v = np.concatenate([np.ones(n1), np.tile([-1.0, 1.0], n) / dtau, coef])
-        return v[self._A_perm]
+        return v[self._A_perm if perm is None else perm]
 
     def _linearisation_point(self, x, dtau):
         W = self._Mw @ x / dtau
@@ -290,6 +337,7 @@ class RescaleQP:
         """
         t_start = time.perf_counter()
         n, n1 = self.n, self.n + 1
+        self._pending.pop(key, None)
         if len(tau) != n1:
             raise ValueError(f"expected {n1} nodes, got {len(tau)}")
         dtau = float(tau[1] - tau[0])
@@ -305,6 +353,11 @@ class RescaleQP:
         T_lo = np.asarray(T_lo, dtype=float).copy()
         T_hi = np.asarray(T_hi, dtype=float).copy()
         T_lo[0] = T_hi[0] = t0
+        if not _speed_feasible(T_lo, T_hi, w_lo * dtau, w_hi * dtau):
+            # the first (speed-only) QP would be infeasible: decided exactly without OSQP,
+            # whose infeasibility detection takes hundreds of iterations
+            return QPSolution(False, None, None, "infeasible_speed", 0, time.perf_counter() - t_start,
+                              reason="the conflict bounds cannot be met within the wheel speed and crawl limits")
         Px = self._P_values(dtau)
         q = self._q0.copy()
         wbar = np.ones(n1)
@@ -375,35 +428,57 @@ class RescaleQP:
         x, status = self._solve_cvxpy(dtau, coef, l, u)
         return x, status, 0
 
-    def _solve_osqp(self, Px, q, coef, l, u, key, guess, dtau):
-        import osqp
+    def _setup_osqp(self, slot, Px, q, A0, Ax, l, u):
+        P = self._P.copy()
+        P.data = Px
+        A = A0.copy()
+        A.data = Ax
+        s = osqp.OSQP()
+        s.setup(P, q, A, l, u, **self.osqp_settings)
+        self._solvers[slot] = s
 
-        Ax = self._A_values(coef, dtau)
-        s = self._solvers.get(key)
+    def _solve_osqp(self, Px, q, coef, l, u, key, guess, dtau):
+        # the first solve (no acceleration rows, all their bounds infinite) runs in a workspace
+        # of its own on the T and interval rows only: a third of the rows, about 3 times faster
+        # per ADMM iteration; its solution and duals warm-start the full workspace's next solve
+        first = guess is not None
+        n1 = self.n + 1
+        if first:
+            A0, perm, m, slot = self._A_speed, self._A_speed_perm, self._acc0, (key, "speed")
+        else:
+            A0, perm, m, slot = self._A, self._A_perm, self.m, key
+        Ax = self._A_values(coef, dtau, perm)
+        l, u = l[:m], u[:m]
+        s = self._solvers.get(slot)
         if s is None:
-            P = self._P.copy()
-            P.data = Px
-            A = self._A.copy()
-            A.data = Ax
-            s = osqp.OSQP()
-            s.setup(P, q, A, l, u, verbose=False, eps_abs=1e-5, eps_rel=1e-5, max_iter=1000, polishing=True,
-                    warm_starting=True, scaling=0, rho=1.0, eps_prim_inf=1e-5, eps_dual_inf=1e-5)
-            self._solvers[key] = s
+            self._setup_osqp(slot, Px, q, A0, Ax, l, u)
         else:
             s.update(Px=Px, Ax=Ax, q=q, l=l, u=u)
-        if guess is not None:
+        s = self._solvers[slot]
+        if first:
             s.warm_start(x=guess)
+        elif key in self._pending:
+            x0, y0 = self._pending.pop(key)
+            s.warm_start(x=x0, y=np.concatenate([y0, np.zeros(self.m - len(y0))]))
         res = s.solve(raise_error=False)
         status = str(res.info.status)
         iters = int(res.info.iter)
-        if status not in ("solved", "solved inaccurate") or res.x is None or not np.all(np.isfinite(res.x)):
+        # at the iteration cap the last iterate is kept if it passes the violation check below:
+        # what is used of it is checked again (speed clip, true acceleration, verify_plan)
+        if (status not in ("solved", "solved inaccurate", "maximum iterations reached") or res.x is None
+                or not np.all(np.isfinite(res.x))):
             return None, status, iters
-        A = self._A.copy()
+        A = self._A_eval["speed" if first else "full"]
         A.data = Ax
         Ax_full = A @ res.x
-        viol = float(np.max(np.maximum(l - Ax_full, Ax_full - u)))
-        if viol > 2e-4:
-            return None, f"{status} with constraint violation {viol:.2g}", iters
+        # accepted violation: arrival times (s) to 1 ms, 2 % of the arrival margin and within the
+        # few ms by which the executed warp differs anyway; the other rows (slowness, m/s^2) 2e-4
+        v = np.maximum(l - Ax_full, Ax_full - u)
+        viol_T, viol = float(np.max(v[:n1])), float(np.max(v[n1:]))
+        if viol_T > self.viol_tol_T_s or viol > self.viol_tol:
+            return None, f"{status} with constraint violation {max(viol_T, viol):.2g}", iters
+        if first:
+            self._pending[key] = (res.x.copy(), res.y.copy())
         return res.x, status, iters
 
     def _solve_cvxpy(self, dtau, coef, l, u):
@@ -501,12 +576,13 @@ def _plan_wheels(plan: Trajectory, tau: np.ndarray):
     """Planned wheel speeds and accelerations (2, n) at ``tau`` (accelerations by central
     differences over half a fine step)."""
     D = plan.wheel_base_m
-    S = plan.sample(tau)
-    vr, vl = body_to_wheel_speeds(S[:, 3], S[:, 4], D)
     d = 0.5 * plan.h
-    Sp = plan.sample(tau + d)
-    Sm = plan.sample(np.maximum(tau - d, plan.t0))
-    span = (tau + d) - np.maximum(tau - d, plan.t0)
+    m = len(tau)
+    t_m = np.maximum(tau - d, plan.t0)
+    S3 = plan.sample(np.concatenate([tau, tau + d, t_m]))  # one call (its overhead dominates)
+    S, Sp, Sm = S3[:m], S3[m:2 * m], S3[2 * m:]
+    vr, vl = body_to_wheel_speeds(S[:, 3], S[:, 4], D)
+    span = (tau + d) - t_m
     vrp, vlp = body_to_wheel_speeds(Sp[:, 3], Sp[:, 4], D)
     vrm, vlm = body_to_wheel_speeds(Sm[:, 3], Sm[:, 4], D)
     alpha = np.stack([(vrp - vrm) / span, (vlp - vlm) / span])
@@ -597,7 +673,7 @@ def rescale_options(plan: Trajectory, obs, t_start: float, ctx) -> list[Option]:
         new = warp_trajectory(plan, tau, sol.T, sol.w, t_start)
         ok, dmin = verify_plan(new, obs, t_start, ctx.verify_s, N + 0.5 * ctx.margin_m)
         loss = new.t_end - plan.t_end
-        out.append(Option(action, ok, plan=new if ok else None, time_loss_s=loss, predicted_min_distance_m=dmin,
+        out.append(Option(action, ok, plan=new, usable=True, time_loss_s=loss, predicted_min_distance_m=dmin,
                           solve_time_s=time.perf_counter() - t0c,
                           reason="" if ok else f"re-timed plan predicted at {dmin:.3f} m < N + margin/2",
                           detail={"zones": label, "qp_iterations": sol.iterations, "qp_status": sol.status,

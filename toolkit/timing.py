@@ -1236,3 +1236,134 @@ def ruckig_piecewise(curve: Curve, robot: Robot, *, v_start: float = 0.0, a_star
 
 
 __all__ += ["local_speed_caps", "PiecewiseMotion", "ruckig_piecewise"]
+
+
+# ----------------------------------------------------------------------------- wheel command filter
+
+
+@dataclass(frozen=True)
+class WheelJerkFilter:
+    """Jerk-limited filter for wheel-speed commands: ruckig's velocity interface, one DOF per
+    wheel (``(V_R, V_L)``), stepped at the sample time.
+
+    :meth:`step` takes the current wheel speeds ``v`` (m/s) and accelerations ``a`` (m/s^2)
+    and a target (m/s, e.g. the deadbeat command of the simulator) and returns the state
+    ``dt`` later on ruckig's trajectory towards the target (reached with zero
+    acceleration). ``synchronization="time"`` (default): both wheels reach their targets
+    at the same time (ruckig's ``Synchronization.Time``), so during a transient the wheel
+    speeds keep close to the commanded arc (the curvature); ``"none"``: each wheel on its
+    own time-optimal profile (each as soon as it can, but the arc is bent on the way).
+    The limits used are the given ones times ``1 - safety``.
+
+    Why the sampled speeds pass :func:`toolkit.profile.check_profile` (speed, first and
+    second differences over ``dt``): the outputs are the samples ``w(t_k)`` of ONE
+    continuous trajectory (each step starts from the state the previous one ended in),
+    with ``|w''| <= a_lim`` and ``|w'''| <= j_lim`` between samples. So
+    ``|w(t+dt) - w(t)| <= a_lim dt`` and, since ``w'`` is ``j_lim``-Lipschitz,
+    ``|w(t+dt) - 2 w(t) + w(t-dt)| = |int_0^dt (w'(t+s) - w'(t-dt+s)) ds| <= j_lim dt^2``.
+    From rest (``v = a = 0``, at rest before too) the first second difference is covered as
+    well. The speed bound needs care, as ruckig's velocity interface ignores
+    ``max_velocity``: with the *committed speed* ``c = v + a |a| / (2 j)`` (where the speed
+    ends if the acceleration is brought to zero at full jerk), ruckig's velocity profiles
+    (jerk ``+-j``, then constant acceleration, then jerk ``-+j`` down to zero acceleration:
+    time-optimal, or stretched for time synchronisation) move ``c`` monotonically from
+    ``c_0`` to ``v_t`` (constant while the acceleration is ramped towards zero at full
+    jerk) and have their speed extremes where the acceleration is zero, so ``v`` stays
+    between ``min(v_0, c_0, v_t)`` and ``max(v_0, c_0, v_t)``. Targets are clipped to
+    ``+-v_lim``, so a state with ``|v|, |c| <= v_lim`` (:meth:`admissible`; rest is) stays
+    admissible and every sample is within ``v_lim``. Ruckig's rounding (about 1e-12) is
+    far inside the ``safety`` margin (1e-9 relative) plus the check's ``rtol`` (1e-9).
+
+    Parameters: ``v_max`` (m/s), ``a_max`` (m/s^2), ``j_max`` (m/s^3): wheel limits;
+    ``dt`` (s): the step; ``safety``: relative tightening of the limits;
+    ``synchronization``: ``"time"`` or ``"none"``.
+    """
+
+    v_max: float
+    a_max: float
+    j_max: float
+    dt: float
+    safety: float = 1e-9
+    synchronization: str = "time"
+
+    def __post_init__(self):
+        for name in ("v_max", "a_max", "j_max", "dt"):
+            object.__setattr__(self, name, _finite_positive(getattr(self, name), name))
+        s = _finite_nonneg(self.safety, "safety")
+        if s >= 0.5:
+            raise ValueError(f"safety must be < 0.5, got {self.safety!r}")
+        object.__setattr__(self, "safety", s)
+        if self.synchronization not in ("time", "none"):
+            raise ValueError(f"synchronization must be 'time' or 'none', got {self.synchronization!r}")
+
+    @classmethod
+    def for_robot(cls, robot: Robot, safety: float = 1e-9, synchronization: str = "time") -> "WheelJerkFilter":
+        """The filter with ``robot``'s wheel speed, acceleration and jerk limits and sample time."""
+        validate_robot(robot)
+        return cls(robot.max_wheel_speed_mps, robot.max_wheel_accel_mps2, robot.max_wheel_jerk_mps3,
+                   robot.sample_time_s, safety, synchronization)
+
+    @property
+    def limits(self) -> tuple[float, float, float]:
+        """``(v_lim, a_lim, j_lim)``: the limits tightened by ``safety`` (m/s, m/s^2, m/s^3)."""
+        f = 1.0 - self.safety
+        return self.v_max * f, self.a_max * f, self.j_max * f
+
+    def committed_speed(self, v, a) -> np.ndarray:
+        """Speed (m/s) reached when the acceleration ``a`` is brought to zero at full jerk."""
+        a = np.asarray(a, dtype=float)
+        return np.asarray(v, dtype=float) + a * np.abs(a) / (2.0 * self.limits[2])
+
+    def admissible(self, v, a, rtol: float = 1e-6) -> bool:
+        """True if the state ``(v, a)`` can be driven without exceeding the limits (see above)."""
+        v_lim, a_lim, _ = self.limits
+        v = np.asarray(v, dtype=float)
+        a = np.asarray(a, dtype=float)
+        tol = 1.0 + rtol
+        return bool(np.all(np.abs(v) <= v_lim * tol) and np.all(np.abs(a) <= a_lim * tol)
+                    and np.all(np.abs(self.committed_speed(v, a)) <= v_lim * tol))
+
+    def step(self, v, a, target) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Wheel speeds (m/s) and accelerations (m/s^2) ``dt`` later: ``(v_next, a_next)``.
+
+        ``v``, ``a``, ``target``: one value per wheel (m/s, m/s^2, m/s). The target is
+        clipped to the speed limit; a state that is not :meth:`admissible` is a ValueError.
+        """
+        from ruckig import ControlInterface, InputParameter, Result, Ruckig, Synchronization
+        from ruckig import Trajectory as _RTraj
+
+        v = np.asarray(v, dtype=float).reshape(-1)
+        a = np.asarray(a, dtype=float).reshape(-1)
+        vt = np.asarray(target, dtype=float).reshape(-1)
+        n = len(v)
+        if n < 1 or len(a) != n or len(vt) != n:
+            raise ValueError(f"v, a and target need one value per wheel, got {len(v)}, {len(a)}, {len(vt)}")
+        if not (np.all(np.isfinite(v)) and np.all(np.isfinite(a)) and np.all(np.isfinite(vt))):
+            raise ValueError("v, a and target must be finite")
+        if not self.admissible(v, a):
+            raise ValueError(f"state v={v.tolist()} m/s, a={a.tolist()} m/s^2 cannot be held within the "
+                             f"limits (|v|, |v + a|a|/(2 j)| <= {self.limits[0]:.6g}, |a| <= {self.limits[1]:.6g})")
+        v_lim, a_lim, j_lim = self.limits
+        inp = InputParameter(n)
+        inp.control_interface = ControlInterface.Velocity
+        inp.synchronization = Synchronization.Time if self.synchronization == "time" else Synchronization.No
+        inp.current_position = [0.0] * n
+        inp.current_velocity = v.tolist()
+        inp.current_acceleration = np.clip(a, -a_lim, a_lim).tolist()
+        inp.target_velocity = np.clip(vt, -v_lim, v_lim).tolist()
+        inp.target_acceleration = [0.0] * n
+        inp.max_velocity = [v_lim] * n  # not used by the velocity interface (see the class docstring)
+        inp.max_acceleration = [a_lim] * n
+        inp.max_jerk = [j_lim] * n
+        traj = _RTraj(n)
+        try:
+            res = Ruckig(n).calculate(inp, traj)
+        except Exception as exc:  # RuckigError on invalid input
+            raise TimingError(f"ruckig failed: {exc}") from None
+        if res not in (Result.Working, Result.Finished):
+            raise TimingError(f"ruckig failed: {res}")
+        _, v1, a1 = traj.at_time(self.dt)
+        return tuple(float(x) for x in v1), tuple(float(x) for x in a1)
+
+
+__all__.append("WheelJerkFilter")
