@@ -129,7 +129,8 @@ def _q(x, q, scale=1.0, fmt="{:7.2f}"):
 
 def table(rows, out=sys.stdout):
     """Print the per-strategy table, the slower/faster split and the unsolved encounters."""
-    by = {s: [r for r in rows if r["strategy"] == s] for s in STRATEGIES}
+    present = {r["strategy"] for r in rows}
+    by = {s: [r for r in rows if r["strategy"] == s] for s in STRATEGIES if s in present}
     n = len(by["none"])
     solved_any = {r["encounter"] for r in rows if r["strategy"] != "none" and r["safety_kept"]}
     print(f"\n{n} encounters ({sum(r['slower'] for r in by['none'])} with every obstacle no faster than the "
@@ -168,12 +169,13 @@ def table(rows, out=sys.stdout):
         print(f"{s:9s} {_pct(slow):>20s} {_pct(fast):>10s}", file=out)
     loss_auto = {r["encounter"]: r["time_loss_s"] for r in by["auto"] if r["safety_kept"]}
     for s in ("rescale", "replan"):
-        both = [(loss_auto[r["encounter"]], r["time_loss_s"]) for r in by[s]
+        both = [(loss_auto[r["encounter"]], r["time_loss_s"]) for r in by.get(s, [])
                 if r["safety_kept"] and r["encounter"] in loss_auto]
         if both:
             a, b = np.array(both).T
             print(f"auto vs {s} where both keep N ({len(both)}): mean time loss {a.mean():+.2f} s vs "
-                  f"{b.mean():+.2f} s", file=out)
+                  f"{b.mean():+.2f} s, median {np.median(a):+.2f} s vs {np.median(b):+.2f} s; auto lower in "
+                  f"{int(np.sum(a < b - 1e-6))}, higher in {int(np.sum(a > b + 1e-6))}", file=out)
     geo = {r["encounter"]: r["geometry"] for r in by["none"]}
     unsolved = [r for r in by["auto"] if r["encounter"] not in solved_any]
     print(f"\nencounters no strategy could solve: {len(unsolved)}", file=out)
@@ -200,7 +202,7 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--csv", default=None, help="write one row per encounter and strategy")
-    ap.add_argument("--strategies", default=",".join(STRATEGIES))
+    ap.add_argument("--strategies", default=",".join(STRATEGIES), help="comma-separated; none and auto are needed")
     ap.add_argument("--horizon", type=float, default=6.0, help="monitor horizon (s)")
     ap.add_argument("--nlp-window", type=float, default=None, help="re-optimisation window (s)")
     ap.add_argument("--jerk-limited", action=argparse.BooleanOptionalAction, default=None,

@@ -165,3 +165,24 @@ def test_avoid_experiment2_and_head_on_breach(tmp_path, write_json):
     assert "breached" in r.stderr and "Traceback" not in r.stderr
     s2 = json.loads(out2.read_text())
     assert s2["safety_kept"] is False and s2["min_distance_m"] < 0.75
+
+
+def test_avoid_evades_unless_told_not_to(tmp_path):
+    # a slow obstacle head-on where the shortest path hugs a static obstacle (tests/test_evade.py)
+    from toolkit.scenario import MovingObstacle, load_scenario, save_scenario
+
+    sc = load_scenario("data/paper_experiment1.json").with_changes(moving_obstacles=(
+        MovingObstacle(radius_m=0.1249, center_m=(7.9647, 1.5856), speed_mps=0.2374, heading_rad=2.4835),))
+    scen = tmp_path / "head_on.json"
+    save_scenario(sc, scen)
+    ex = tmp_path / "exact.json"
+    assert main(["exact", str(scen), "--out", str(ex)]) == 0
+    out = tmp_path / "evade.json"
+    r = run_cli("avoid", scen, "--from", ex, "--out", out)
+    assert r.returncode == 0, r.stdout + r.stderr
+    s = json.loads(out.read_text())
+    assert s["safety_kept"] and s["evasive_manoeuvres"] >= 1 and "(evade)" in r.stdout
+    r = run_cli("avoid", scen, "--from", ex, "--no-evade", "--out", out)
+    assert r.returncode == 1 and "breached" in r.stderr and "Traceback" not in r.stderr
+    s = json.loads(out.read_text())
+    assert not s["safety_kept"] and s["evasive_manoeuvres"] == 0 and s["settings"]["evade"] is False

@@ -92,9 +92,11 @@ def test_refuge_candidates_keep_static_clearance_and_bounds(paper):
     assert cands
     lo, hi = sc.lower_m, sc.upper_m
     need = sc.safety_distance_m + 0.05
+    gap_now = np.min(np.hypot(*(sc.centers_m - pose[:2]).T) - sc.inflated_radii_m)
     for refuge, score, backing, route in cands:
         assert np.all(refuge[:2] >= lo) and np.all(refuge[:2] <= hi)
-        assert np.min(polyline_point_distance(route, sc.centers_m) - sc.inflated_radii_m) >= 0.03
+        gap = np.min(polyline_point_distance(route, sc.centers_m) - sc.inflated_radii_m)
+        assert gap >= min(0.03, gap_now) - 1e-6 and gap >= 0
     # refuges with room to spare first, nearest first
     roomy = [bool(c[1] >= need + 0.25) for c in cands]
     assert roomy[0] and roomy == sorted(roomy, reverse=True)

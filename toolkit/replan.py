@@ -31,9 +31,12 @@ The NLP is built once per robot, window and obstacle count with :class:`casadi.O
 (parameters for everything that changes between triggers; cached per process;
 :meth:`ReplanNLP.prepare` builds it and runs one throw-away solve outside the loop) and
 solved with IPOPT (quiet, ``expand=True``, ``detect_simple_bounds``, warm-start init point,
-``mu_init = 1e-3``, at most 45 iterations per start and no new start once 70 iterations are
-used: iteration caps rather than CPU time, so runs are deterministic; about 1 ms per
-iteration, so a trigger stays within the sample time). Starts, first that keeps N wins: a feasible re-timed
+``mu_init = 1e-3``, MUMPS without its own scaling, the slack bounds' multipliers started
+at -100 rather than 0, which IPOPT's warm start would turn into 1e-6 against the 1e4
+penalty and huge first steps; at most 45 iterations per start and no new start once 70
+iterations are used: iteration caps rather than CPU time, so runs are deterministic; about
+1.2-1.6 ms per iteration with 1-3 obstacles, a warm solve about 25-30 ms median, so a
+trigger stays within the sample time). Starts, first that keeps N wins: a feasible re-timed
 plan from the rescaling QP if any (the NLP re-optimises *its* window and rejoins it), the
 previous solution shifted to the new start (if recent) or else the plan's own window, and a
 guess pushed around the predicted obstacles. The answer is never trusted as is: the
@@ -201,7 +204,9 @@ class ReplanNLP:
         # at most ~0.3 m per step: the dip below the node distances (< 1.5 cm) is inside the
         # margin, and the new plan is verified on the fine grid.
         slack = opti.variable(K, M)
+        g0 = opti.ng
         opti.subject_to(ca.vec(slack) >= 0)
+        slack_rows = list(range(g0, opti.ng))  # rows of the slack bounds (initial multipliers below)
         for k in range(K):
             dx = X[0, 1:] - obs[2 * k, 1:M + 1]
             dy = X[1, 1:] - obs[2 * k + 1, 1:M + 1]
@@ -225,7 +230,9 @@ class ReplanNLP:
         opti.subject_to(opti.bounded(-dlim, U[:, M - 1] - v_after, dlim))
         # the rejoined plan's first seconds (the tail) must keep the obstacles away too
         slack_t = opti.variable(K, NT)
+        g0 = opti.ng
         opti.subject_to(ca.vec(slack_t) >= 0)
+        slack_rows += list(range(g0, opti.ng))
         z_step = opti.parameter()  # one sample time in plan-sample units
         for j in range(1, NT + 1):
             bj = ca.vertcat(*[_bspline2(z + j * z_step - i, ca) for i in range(P)])
@@ -245,10 +252,17 @@ class ReplanNLP:
                      # the starts are good guesses: do not push them far into the interior
                      "warm_start_init_point": "yes", "warm_start_bound_push": 1e-6,
                      "warm_start_mult_bound_push": 1e-6,
-                     "constr_viol_tol": 1e-7})
+                     "constr_viol_tol": 1e-7,
+                     # MUMPS without its own row/column scaling: same iterates, ~5 % less time
+                     "mumps_scaling": 0, "mumps_permuting_scaling": 0})
+        # initial multipliers of the slack bounds (the rest 0): with all duals 0, IPOPT's warm
+        # start gives the slack bounds z = 1e-6, so the first steps in the L1 slacks are huge
+        lam0 = np.zeros(opti.ng)
+        lam0[slack_rows] = -100.0
         self._opti = {"opti": opti, "X": X, "U": U, "z": z, "slack": slack, "slack_t": slack_t, "z_step": z_step, "p0": p0, "u_prev": u_prev, "obs": obs,
                       "need2": need2, "st": st, "box": box, "plan": plan, "z_lo": z_lo, "z_hi": z_hi,
-                      "z_half": z_half, "ref": ref, "w_ref": w_ref, "loss_per_z": loss_per_z, "fwd_lo": fwd_lo}
+                      "z_half": z_half, "ref": ref, "w_ref": w_ref, "loss_per_z": loss_per_z, "fwd_lo": fwd_lo,
+                      "lam0": lam0}
         _CACHE[key] = self._opti
 
     # -- solve
@@ -277,7 +291,7 @@ class ReplanNLP:
             self._build()
         o = self._opti
         opti = o["opti"]
-        Ts, M, K, S = self.Ts, self.M, self.K, self.S
+        Ts, M, K = self.Ts, self.M, self.K
         NT = self.n_tail
         pose0 = np.asarray(pose0, dtype=float)
         # moving obstacles at the node times, then the tail (dummies 50 m away)
@@ -331,6 +345,7 @@ class ReplanNLP:
             tail = base.sample(tau_a + dz * (z_g + (Ts / dz) * np.arange(1, NT + 1)))[:, :2]
             d2t = np.sum((tail[None] - pred[:, M + 1:]) ** 2, axis=2)
             opti.set_initial(o["slack_t"], np.maximum(need_m**2 - d2t, 0.0) + 1e-4)
+            opti.set_initial(opti.lam_g, o["lam0"])
             try:
                 opti.solve_limited()
             except RuntimeError:  # a failed solve (e.g. locally infeasible): read the last iterate
@@ -659,6 +674,8 @@ def refuge_candidates(pose, obs, t_start: float, ctx, history_xy=None, hold_s: f
                 routes.append((np.vstack([back[:m], r]), True))
     b = sc.bounds_m
     r_bot = 0.05
+    gap_now = (float(np.min(np.hypot(*(sc.centers_m - p).T) - sc.inflated_radii_m)) - 1e-6
+               if len(sc.obstacles) else math.inf)
     out = []
     t = t_start + 0.2 * np.arange(int(hold_s / 0.2) + 1)
     pred = obs.predict(t)  # (K, M, 2)
@@ -667,8 +684,10 @@ def refuge_candidates(pose, obs, t_start: float, ctx, history_xy=None, hold_s: f
         if not (b[0] + r_bot <= end[0] <= b[1] - r_bot and b[2] + r_bot <= end[1] <= b[3] - r_bot):
             continue
         if len(sc.obstacles):
+            # 3 cm of static clearance, or what the robot has now if less (the shortest path
+            # hugs the obstacles)
             gap = polyline_point_distance(route, sc.centers_m) - sc.inflated_radii_m
-            if float(gap.min()) < 0.03:
+            if float(gap.min()) < min(0.03, gap_now):
                 continue
         seg = np.hypot(*np.diff(route, axis=0).T)
         s = np.concatenate([[0.0], np.cumsum(seg)])
