@@ -7,7 +7,8 @@ The paper's Section III.A in four stages, each a plain function over small objec
   sample time, or along a timed track (obstacles that turn or stop), both given by
   :meth:`toolkit.scenario.MovingObstacle.position`. Any number of obstacles.
 * **Monitor** (Eqs 5-6, :func:`predict_clearance`): at each sample time ``t_k`` it takes the
-  robot's *planned* trajectory over a horizon (default 6 s) and each obstacle's predicted
+  robot's *planned* trajectory over a horizon (default 6 s; at most ``SETTLE_S`` = 2 s past
+  the plan's arrival, the robot standing at the goal) and each obstacle's predicted
   motion, and computes the closest centre-to-centre distance (Eq 5, continuous between
   prediction samples); it triggers when that would fall below the safety distance ``N``
   (Eq 6). The prediction is constant velocity from the obstacle's present state only:
@@ -295,15 +296,20 @@ def _segment_min(rel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return dm[kk, j], j + s[kk, j]
 
 
+#: the robot stands at the goal for a while after its plan arrives (it settles, and the run
+#: ends a sample or more later): the monitor and the verification look this far beyond it (s)
+SETTLE_S = 2.0
+
+
 def predict_clearance(plan: Trajectory, obs: Observation, t_start: float, horizon_s: float):
     """Predicted closest centre-to-centre distance (Eq 5) of each obstacle to the robot's
-    planned trajectory over ``[t_start, t_start + horizon_s]`` (up to the plan's arrival).
+    planned trajectory over ``[t_start, t_start + horizon_s]`` (up to ``SETTLE_S`` after the
+    plan's arrival, the robot at rest at the goal then).
 
     Returns ``(d_min (K,), t_min (K,))``: distance (m) and time of the closest approach,
     continuous between the fine grid samples (linear relative motion).
     """
-    # the run ends when the plan reaches the goal: no prediction beyond it
-    t_stop = max(min(t_start + horizon_s, plan.t_end), t_start)
+    t_stop = max(min(t_start + horizon_s, plan.t_end + SETTLE_S), t_start)
     t, xy = plan.xy_on_grid(t_start, t_stop)
     if len(obs.positions) == 0:
         return np.zeros(0), np.zeros(0)
