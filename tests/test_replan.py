@@ -107,3 +107,24 @@ def test_window_through_a_static_obstacle_is_refused(case):
     else:
         assert opt.reason
     assert math.isfinite(opt.solve_time_s)
+
+
+def test_jerk_rows_bound_the_commands_second_differences(case):
+    sc, traj, ctx, t0, obs = case
+    pose0 = traj.sample(t0)[0, :3]
+    v = traj.sample(t0)[0, 3]
+    r = sc.robot
+    jmax = r.max_wheel_jerk_mps3 * r.sample_time_s**2
+    ctx.nlp.last = None
+    free = ctx.nlp.solve(traj, obs, t0, pose0, (v, v), 0.78, sc, u_prev2=(v, v), jerk_limited=False)
+    ctx.nlp.last = None
+    lim = ctx.nlp.solve(traj, obs, t0, pose0, (v, v), 0.78, sc, u_prev2=(v, v), jerk_limited=True)
+    ctx.nlp.last = None
+
+    def second(res):
+        U = np.vstack([[v, v], [v, v], res["U"]])
+        return float(np.max(np.abs(np.diff(U, 2, axis=0))))
+
+    assert free["ok"] and lim["ok"]
+    assert second(free) > jmax * 1.05  # the swerve needs more than the jerk limit allows...
+    assert second(lim) <= 0.97 * jmax * (1 + 1e-6)  # ...unless the rows are on

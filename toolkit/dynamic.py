@@ -424,6 +424,7 @@ class _Context:
     # IPOPT iterations (about 1.2 ms each); otherwise they are the next sample's decision
     evade_inline_iterations: int = 40
     pending_evade: bool = False
+    jerk_limited: bool = False
     qp: Any = None
     nlp: Any = None
 
@@ -707,7 +708,7 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", cr
     contact_d = np.array([r_robot + m.radius_m + scenario.clearance_m for m in obstacles])
     ctx = _Context(scenario=scenario, robot=robot, safety_m=N, margin_m=float(margin_m), horizon_s=float(horizon_s),
                    window_s=float(horizon_s + 2.0 if window_s is None else window_s),
-                   rescale_direction=rescale_direction, evade=bool(evade))
+                   rescale_direction=rescale_direction, evade=bool(evade), jerk_limited=bool(jerk_limited))
     # a new plan must keep N over the window and a little beyond, not just the horizon
     ctx.verify_s = max(ctx.window_s, ctx.horizon_s) + 2.0
     if strategy in ("auto", "rescale", "replan"):
@@ -806,7 +807,7 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", cr
                     in_episode = True
             elif trig:
                 t_dec = time.perf_counter()
-                state = {"pose": nxt, "wheels": (vr, vl), "history": np.array(poses[-150:])[:, :2]}
+                state = {"pose": nxt, "wheels": (vr, vl), "wheels_prev": prev, "history": np.array(poses[-150:])[:, :2]}
                 chosen, options = decide(strategy, plan, obs, t1, state, ctx, current_min_m=float(d_pred[i_min]))
                 solve = time.perf_counter() - t_dec
                 ev = {"t_s": round(t, 6), "obstacle": i_min, "predicted_min_distance_m": round(float(d_pred[i_min]), 6),
@@ -859,7 +860,7 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", cr
 
                 next_resume = t + Ts
                 t_dec = time.perf_counter()
-                opt = resume_option(stash[0], stash[1], obs, t1, {"pose": nxt, "wheels": (vr, vl),
+                opt = resume_option(stash[0], stash[1], obs, t1, {"pose": nxt, "wheels": (vr, vl), "wheels_prev": prev,
                                                                    "retrace": np.array(poses[stash[2]:] + [nxt])}, ctx)
                 solve = time.perf_counter() - t_dec
                 if opt.feasible:
@@ -881,7 +882,7 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", cr
                 from .replan import replan_option
 
                 t_dec = time.perf_counter()
-                opt = replan_option(plan, obs, t1, {"pose": nxt, "wheels": (vr, vl)}, ctx)
+                opt = replan_option(plan, obs, t1, {"pose": nxt, "wheels": (vr, vl), "wheels_prev": prev}, ctx)
                 solve = time.perf_counter() - t_dec
                 if opt.feasible and opt.time_loss_s < -improve_gain_s:
                     improve_fails = 0

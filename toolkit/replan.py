@@ -10,7 +10,9 @@ Constraints:
 
 * start at the current pose; the first command within ``a_wheel Ts`` of the last one;
 * wheel speeds ``|V| <= 0.98 v_wheel``, changes ``|dV| <= 0.97 a_wheel Ts`` between samples,
-  forward body speed (``V_R + V_L >= 0``);
+  forward body speed (``V_R + V_L >= 0``); in a jerk-limited run the second differences
+  of the commands, from the two last ones sent, ``|dV_j+1 - dV_j| <= 0.97 j_wheel Ts^2``, so
+  that the jerk-limited wheel filter follows the plan without lag;
 * moving obstacles: at every node, distance to the predicted centre (constant velocity
   from the present observation) ``>= N + 0.6 margin``, soft with an L1 penalty (1e4 per m^2)
   so the problem is always feasible and IPOPT converges; any slack left means the option
@@ -110,6 +112,8 @@ class ReplanNLP:
         self._opti = None
         self.last = None  # previous solution: (t_start, X, U)
         self.force_static: set = set()
+        # largest second difference of a wheel command (m/s) with the jerk limit kept
+        self.jerk_step = 0.97 * robot.max_wheel_jerk_mps3 * self.Ts**2
 
     def prepare(self) -> "ReplanNLP":
         """Build the NLP and run one throw-away solve (CasADi's first call sets up the
@@ -125,6 +129,8 @@ class ReplanNLP:
             xs = v * Ts * np.arange(M + 1)
             opti.set_value(o["p0"], [0.0, 0.0, 0.0])
             opti.set_value(o["u_prev"], [v, v])
+            opti.set_value(o["u_prev2"], [v, v])
+            opti.set_value(o["jlim"], 1e3)
             opti.set_value(o["obs"], np.full((2 * K, M + 1 + self.n_tail), 50.0))
             opti.set_value(o["z_step"], 1.0)
             opti.set_value(o["need2"], 0.25)
@@ -153,7 +159,7 @@ class ReplanNLP:
 
     # -- build
     def _build(self):
-        key = (self.robot, self.M, self.K, self.S, self.P, self.n_tail, self.max_iter)
+        key = (self.robot, self.M, self.K, self.S, self.P, self.n_tail, self.max_iter, "jerk")
         if key in _CACHE:
             self._opti = _CACHE[key]
             return
@@ -198,6 +204,12 @@ class ReplanNLP:
         fwd_lo = opti.parameter()  # lower bound on V_R + V_L: 0 drives forward only, -2 vlim may reverse
         opti.subject_to(U[0, :] + U[1, :] >= fwd_lo)
         opti.subject_to(opti.bounded(-dlim, U[:, 0] - u_prev, dlim))
+        # wheel jerk: second differences of the commands (from the two last ones sent), so that
+        # the jerk-limited wheel filter can follow the plan without lag (a huge bound: no limit)
+        u_prev2 = opti.parameter(2)
+        jlim = opti.parameter()
+        Uh = ca.horzcat(u_prev2, u_prev, U)
+        opti.subject_to(opti.bounded(-jlim, ca.vec(Uh[:, 2:] - 2 * Uh[:, 1:-1] + Uh[:, :-2]), jlim))
         opti.subject_to(opti.bounded(-dlim, ca.vec(U[:, 1:] - U[:, :-1]), dlim))
         # moving obstacles at the nodes, soft with an L1 penalty (always feasible, so IPOPT
         # converges; any slack left means "not kept"). Between nodes the relative motion is
@@ -262,13 +274,14 @@ class ReplanNLP:
         self._opti = {"opti": opti, "X": X, "U": U, "z": z, "slack": slack, "slack_t": slack_t, "z_step": z_step, "p0": p0, "u_prev": u_prev, "obs": obs,
                       "need2": need2, "st": st, "box": box, "plan": plan, "z_lo": z_lo, "z_hi": z_hi,
                       "z_half": z_half, "ref": ref, "w_ref": w_ref, "loss_per_z": loss_per_z, "fwd_lo": fwd_lo,
-                      "lam0": lam0}
+                      "lam0": lam0, "u_prev2": u_prev2, "jlim": jlim}
         _CACHE[key] = self._opti
 
     # -- solve
     def solve(self, plan: Trajectory, obs, t_start: float, pose0, u_prev, need_m: float, scenario,
               hints=(), pre=(), static_margin_m: float = 0.01, budget_iterations: int | None = None,
-              reverse: bool = False, use_previous: bool = True, starts=()):
+              reverse: bool = False, use_previous: bool = True, starts=(), u_prev2=None,
+              jerk_limited: bool = False):
         """Solve the window NLP from one or more starts.
 
         Starts, in order: each of ``pre`` (other plans from the same state, e.g. a re-timed
@@ -302,6 +315,8 @@ class ReplanNLP:
         b = scenario.bounds_m
         opti.set_value(o["p0"], pose0)
         opti.set_value(o["u_prev"], np.asarray(u_prev, dtype=float))
+        opti.set_value(o["u_prev2"], np.asarray(u_prev if u_prev2 is None else u_prev2, dtype=float))
+        opti.set_value(o["jlim"], self.jerk_step if jerk_limited else 1e3)
         opti.set_value(o["obs"], obs_par)
         opti.set_value(o["need2"], need_m**2)
         opti.set_value(o["box"], np.array([b[0] + 1e-3, b[1] - 1e-3, b[2] + 1e-3, b[3] - 1e-3]))
@@ -568,7 +583,8 @@ def replan_option(plan: Trajectory, obs, t_start: float, state: dict, ctx) -> Op
     # (or the previous solution), then a guess that goes around the obstacles
     pre = tuple(state.get("hints", ()))[:1]
     post = (deflected_start(plan, obs, t_start, nlp.M * nlp.Ts, need),)
-    res = nlp.solve(plan, obs, t_start, state["pose"], state["wheels"], need, ctx.scenario, hints=post, pre=pre)
+    res = nlp.solve(plan, obs, t_start, state["pose"], state["wheels"], need, ctx.scenario, hints=post, pre=pre,
+                    **_jerk_args(state, ctx))
     return _checked_option(res, plan, obs, t_start, state, ctx, t0)
 
 
@@ -591,8 +607,13 @@ def _checked_option(res: dict, plan: Trajectory, obs, t_start: float, state: dic
         return Option("replan", False, reason=res["reason"], solve_time_s=time.perf_counter() - t0, detail=detail)
     U = res["U"]
     vmax = float(np.max(np.abs(U)))
-    dU = np.abs(np.diff(np.vstack([np.asarray(state["wheels"])[None], U]), axis=0)) / robot.sample_time_s
-    if vmax > robot.max_wheel_speed_mps * (1 + 1e-6) or float(dU.max()) > robot.max_wheel_accel_mps2 * (1 + 1e-6):
+    Ts = robot.sample_time_s
+    Uh = np.vstack([np.asarray(state.get("wheels_prev", state["wheels"]))[None], np.asarray(state["wheels"])[None], U])
+    dU = np.abs(np.diff(Uh[1:], axis=0)) / Ts
+    jerk = np.abs(np.diff(Uh, 2, axis=0)) / Ts**2
+    over_jerk = getattr(ctx, "jerk_limited", False) and float(jerk.max()) > robot.max_wheel_jerk_mps3 * (1 + 1e-6)
+    if (vmax > robot.max_wheel_speed_mps * (1 + 1e-6) or float(dU.max()) > robot.max_wheel_accel_mps2 * (1 + 1e-6)
+            or over_jerk):
         return Option("replan", False, reason="NLP commands exceed the wheel limits",
                       solve_time_s=time.perf_counter() - t0, detail=detail)
     base = res["base"]
@@ -626,6 +647,11 @@ def _checked_option(res: dict, plan: Trajectory, obs, t_start: float, state: dic
     return Option("replan", ok, plan=new, usable=True, time_loss_s=loss, predicted_min_distance_m=dmin,
                   solve_time_s=time.perf_counter() - t0,
                   reason="" if ok else f"{what} predicted at {dmin:.3f} m < N + margin/2", detail=detail)
+
+
+def _jerk_args(state: dict, ctx) -> dict:
+    """The NLP's jerk rows: from the two last commands, when the run is jerk-limited."""
+    return {"u_prev2": state.get("wheels_prev"), "jerk_limited": bool(getattr(ctx, "jerk_limited", False))}
 
 
 # ----------------------------------------------------------------------------- evade and resume
@@ -759,7 +785,7 @@ def evade_options(plan: Trajectory, obs, t_start: float, state: dict, ctx, max_s
         U_g = np.clip(np.vstack([vr_g, vl_g]), -vmax, vmax)
         res = nlp.solve(None, obs, t_start, pose0, state["wheels"], need, ctx.scenario, reverse=True,
                         use_previous=False, budget_iterations=0,
-                        starts=[("refuge", hold, (X_g, U_g, t_start + M * Ts))])
+                        starts=[("refuge", hold, (X_g, U_g, t_start + M * Ts))], **_jerk_args(state, ctx))
         used += res["iterations"]
         opt = _checked_option(res, hold, obs, t_start, state, ctx, t1, mode="evade", verify_s=ctx.verify_s + 6.0)
         opt.detail["refuge_m"] = [round(float(pose_r[0]), 3), round(float(pose_r[1]), 3)]
@@ -846,7 +872,8 @@ def resume_option(stash: Trajectory, tau_dep: float, obs, t_start: float, state:
         guess = (X_g, np.clip(np.vstack([vr_g, vl_g]), -vmax, vmax), t_start + M * Ts)
         tries, fresh_no = 0, fresh_no + 1
     res = nlp.solve(late, obs, t_start, pose0, state["wheels"], need, ctx.scenario, reverse=True,
-                    use_previous=False, budget_iterations=0, starts=[("resume", late, guess)])
+                    use_previous=False, budget_iterations=0, starts=[("resume", late, guess)],
+                    **_jerk_args(state, ctx))
     nlp.last_resume = {"stash": stash, "t": t_start, "X": res["X"].T, "U": res["U"].T, "back_s": back_s,
                        "tau_e_stash": res["tau_e"] - shift - back_s, "tries": 4 if res["converged"] else tries,
                        "fresh_no": fresh_no}
