@@ -1011,7 +1011,8 @@ def _why_not(options: list[Option]) -> list[str]:
 
 def _choice_reason(strategy: str, chosen: Option, options: list[Option]) -> str:
     feas = [o for o in options if o.feasible]
-    parts = [f"{o.action} loses {o.time_loss_s:+.2f} s" for o in feas]
+    parts = [f"{o.action} loses {o.time_loss_s:+.2f} s" if math.isfinite(o.time_loss_s) else
+             f"{o.action} ({o.detail.get('mode', '')}) holds at a refuge until the path is clear" for o in feas]
     infeas = [f"infeasible {w}" for w in _why_not(options)]
     head = (f"{chosen.action}: smallest time loss among the feasible options" if len(feas) > 1 else
             f"{chosen.action}: the only feasible option" if strategy == "auto" else

@@ -675,10 +675,10 @@ def refuge_candidates(pose, obs, t_start: float, ctx, history_xy=None, hold_s: f
     Kept if inside the bounds and if the straight route (or the driven path) to them keeps
     the static clearance. Score: the predicted closest approach (constant velocity) of the
     moving obstacles to a robot that moves along the route at 0.3 m/s after 0.4 s and then
-    holds there for ``hold_s`` (sampled every 0.2 s); refuges that score at least ``need_m + 0.25`` (default
-    ``N + margin``) come first, nearest first (the way back must fit in one window), then
-    the others, best score first. The refuge heading is the route's last direction (``backing``:
-    reached in reverse, facing the way it came)."""
+    holds there for ``hold_s`` (sampled every 0.2 s). Refuges that score at least
+    ``need_m + 0.25`` (default ``N + margin``) come first, nearest first (the way back must
+    fit in one window), then the others, best score first. The refuge heading is the
+    route's last direction (``backing``: reached in reverse, facing the way it came)."""
     sc = ctx.scenario
     need_m = ctx.safety_m + ctx.margin_m if need_m is None else float(need_m)
     p = np.asarray(pose[:2], dtype=float)
@@ -699,7 +699,7 @@ def refuge_candidates(pose, obs, t_start: float, ctx, history_xy=None, hold_s: f
                 r = back[m - 1] + (back[m] - back[m - 1]) * ((d - s[m - 1]) / max(seg[m - 1], 1e-12))
                 routes.append((np.vstack([back[:m], r]), True))
     b = sc.bounds_m
-    r_bot = 0.05
+    edge_m = 0.05  # refuges keep this far inside the bounds
     gap_now = (float(np.min(np.hypot(*(sc.centers_m - p).T) - sc.inflated_radii_m)) - 1e-6
                if len(sc.obstacles) else math.inf)
     out = []
@@ -707,7 +707,7 @@ def refuge_candidates(pose, obs, t_start: float, ctx, history_xy=None, hold_s: f
     pred = obs.predict(t)  # (K, M, 2)
     for route, backing in routes:
         end = route[-1]
-        if not (b[0] + r_bot <= end[0] <= b[1] - r_bot and b[2] + r_bot <= end[1] <= b[3] - r_bot):
+        if not (b[0] + edge_m <= end[0] <= b[1] - edge_m and b[2] + edge_m <= end[1] <= b[3] - edge_m):
             continue
         if len(sc.obstacles):
             # 3 cm of static clearance, or what the robot has now if less (the shortest path
