@@ -12,6 +12,8 @@ exported ``path_m`` all use the same points.
 """
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 __all__ = ["spline_paths", "samples_per_interval", "n_path_points"]
@@ -25,6 +27,15 @@ def samples_per_interval(n_points: int, n_samples: int) -> int:
 def n_path_points(n_points: int, n_samples: int) -> int:
     """Points of a sampled path: (n_points + 1) q + 1 >= n_samples."""
     return (n_points + 1) * samples_per_interval(n_points, n_samples) + 1
+
+
+@lru_cache(maxsize=16)
+def _power_basis(q: int) -> np.ndarray:
+    """[1, f, f^2, f^3] at f = 0, 1/q, ..., (q-1)/q, (4, q); cached (read-only)."""
+    frac = np.arange(q) / q
+    basis = np.stack([np.ones(q), frac, frac**2, frac**3])
+    basis.flags.writeable = False
+    return basis
 
 
 def spline_paths(start_m, goal_m, control_points_m: np.ndarray, n_samples: int = 200,
@@ -50,11 +61,12 @@ def spline_paths(start_m, goal_m, control_points_m: np.ndarray, n_samples: int =
     if single:
         cp = cp[None]
     P, n = cp.shape[0], cp.shape[1]
-    start = np.broadcast_to(np.asarray(start_m, float), (P, 1, 2))
-    goal = np.broadcast_to(np.asarray(goal_m, float), (P, 1, 2))
-    y = np.concatenate([start, cp, goal], axis=1)  # (P, m, 2)
+    start, goal = np.asarray(start_m, float), np.asarray(goal_m, float)
     m = n + 2
-    chord = np.sqrt(np.sum(np.diff(y, axis=1) ** 2, axis=-1))  # (P, m-1)
+    y = np.empty((P, m, 2))  # nodes (filled in place: broadcast_to + concatenate cost more)
+    y[:, 0], y[:, 1:-1], y[:, -1] = start, cp, goal
+    dy = y[:, 1:] - y[:, :-1]  # np.diff(y, axis=1), once and without its overhead
+    chord = np.sqrt(dy[..., 0] ** 2 + dy[..., 1] ** 2)  # (P, m-1); the same sum as over the last axis
     # Coincident nodes would make a zero-length interval: give each a small floor.
     total = chord.sum(axis=1, keepdims=True)
     h = np.maximum(chord, 1e-6 * np.maximum(total, 1e-12))
@@ -63,12 +75,12 @@ def spline_paths(start_m, goal_m, control_points_m: np.ndarray, n_samples: int =
     if m > 2:
         k = m - 2
         A = np.zeros((P, k, k))
-        idx = np.arange(k)
-        A[:, idx, idx] = 2.0 * (h[:, :-1] + h[:, 1:])
-        A[:, idx[1:], idx[:-1]] = h[:, 1:-1]
-        A[:, idx[:-1], idx[1:]] = h[:, 1:-1]
-        slope = np.diff(y, axis=1) / h[..., None]  # (P, m-1, 2)
-        rhs = 6.0 * np.diff(slope, axis=1)  # (P, k, 2)
+        flat = A.reshape(P, k * k)  # diagonals as strided slices of the flat matrices
+        flat[:, :: k + 1] = 2.0 * (h[:, :-1] + h[:, 1:])
+        flat[:, k :: k + 1] = h[:, 1:-1]  # sub-diagonal
+        flat[:, 1 :: k + 1] = h[:, 1:-1]  # super-diagonal
+        slope = dy / h[..., None]  # (P, m-1, 2)
+        rhs = 6.0 * (slope[:, 1:] - slope[:, :-1])  # (P, k, 2)
         M[:, 1:-1] = np.linalg.solve(A, rhs)
 
     # q samples per knot interval, evenly spaced in the parameter inside it: the
@@ -76,17 +88,18 @@ def spline_paths(start_m, goal_m, control_points_m: np.ndarray, n_samples: int =
     # product of per-interval power-form coefficients with [1, f, f^2, f^3].
     q = samples_per_interval(n, n_samples)
     hh = h[..., None]
-    c1 = np.diff(y, axis=1) / hh - hh * (2.0 * M[:, :-1] + M[:, 1:]) / 6.0
-    c3 = np.diff(M, axis=1) / (6.0 * hh)
+    c1 = dy / hh - hh * (2.0 * M[:, :-1] + M[:, 1:]) / 6.0
+    c3 = (M[:, 1:] - M[:, :-1]) / (6.0 * hh)
     # S(a) = y_i + a c1 + a^2 c2 + a^3 c3, a = f h_i: fold the powers of h_i in
-    coef = np.stack([y[:, :-1], c1 * hh, 0.5 * M[:, :-1] * hh**2, c3 * hh**3], axis=-1)  # (P, m-1, 2, 4)
-    frac = np.arange(q) / q
-    basis = np.stack([np.ones(q), frac, frac**2, frac**3])  # (4, q)
-    body = coef.transpose(2, 0, 1, 3).reshape(-1, 4) @ basis  # (2*P*(m-1), q)
+    # built in the (2, P, m-1, 4) layout the product wants, without a stack and a copy
+    coef = np.empty((2, P, m - 1, 4))
+    for j, term in enumerate((y[:, :-1], c1 * hh, 0.5 * M[:, :-1] * hh**2, c3 * hh**3)):
+        coef[..., j] = term.transpose(2, 0, 1)
+    body = coef.reshape(-1, 4) @ _power_basis(q)  # (2*P*(m-1), q)
     n_samples = (m - 1) * q + 1
     xy = np.empty((2, P, n_samples))
     xy[:, :, :-1] = body.reshape(2, P, (m - 1) * q)
-    xy[:, :, 0], xy[:, :, -1] = start[:, 0].T, goal[:, 0].T  # exact ends, free of rounding
+    xy[:, :, 0], xy[:, :, -1] = start[:, None], goal[:, None]  # exact ends, free of rounding
     if coordinate_major:
         return xy[:, 0] if single else xy
     pts = np.ascontiguousarray(xy.transpose(1, 2, 0))

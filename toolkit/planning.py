@@ -55,6 +55,8 @@ __all__ = ["PathCost", "PlanResult", "plan", "FORMULATIONS", "free_space_init"]
 
 FORMULATIONS = ("penalty", "deb", "paper")
 _DEFAULT_BETA = {"penalty": 10.0, "deb": 100.0, "paper": 100.0}
+#: segments per block of the coarse distance filter (even; see PathCost.violations)
+_BLOCK = 8
 
 
 @dataclass(frozen=True)
@@ -112,10 +114,13 @@ class PathCost:
 
     def out_of_box(self, xy: np.ndarray) -> np.ndarray:
         """Largest excursion outside the bounds over the bounds' diagonal, (P,)."""
-        xmin, xmax, ymin, ymax = self.scenario.bounds_m
         px, py = xy[0], xy[1]
-        out = np.maximum(np.maximum(xmin - px.min(axis=1), px.max(axis=1) - xmax),
-                         np.maximum(ymin - py.min(axis=1), py.max(axis=1) - ymax))
+        return self._out_of_box(px.min(axis=1), px.max(axis=1), py.min(axis=1), py.max(axis=1))
+
+    def _out_of_box(self, x_lo, x_hi, y_lo, y_hi) -> np.ndarray:
+        """:meth:`out_of_box` from the paths' extreme coordinates, each (P,)."""
+        xmin, xmax, ymin, ymax = self.scenario.bounds_m
+        out = np.maximum(np.maximum(xmin - x_lo, x_hi - xmax), np.maximum(ymin - y_lo, y_hi - ymax))
         return np.maximum(out, 0.0) / float(np.hypot(xmax - xmin, ymax - ymin))
 
     def violation(self, xy: np.ndarray) -> np.ndarray:
@@ -126,43 +131,87 @@ class PathCost:
         """
         return self.violations(xy)[0]
 
-    def violations(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def violations(self, xy: np.ndarray, segments=None) -> tuple[np.ndarray, np.ndarray]:
         """(worst relative violation, total penetration in m), each (P,).
 
         The penetration is the sum over obstacles of max(R - d, 0) plus the distance
         outside the bounds, in m. Exact segment-circle distances are computed only
-        where a segment can reach an inflated circle: a segment of length h whose
-        nearer end is at distance d_a from the centre stays at least
-        sqrt(d_a^2 - h^2/4) away.
+        for segments that can be the nearest to an obstacle and inside its inflated
+        circle: a segment of length h whose nearer end is at distance d_a from the
+        centre stays at least sqrt(d_a^2 - h^2/4) away. ``segments``: the squared
+        lengths and lengths of the polylines' segments, each (P, S - 1), if the
+        caller has them.
         """
         s = self.scenario
-        out = self.out_of_box(xy)
+        px, py = xy[0], xy[1]
+        ext = px.min(axis=1), px.max(axis=1), py.min(axis=1), py.max(axis=1)  # (P,) each
+        out = self._out_of_box(*ext)
         out_m = out * float(np.hypot(*(s.upper_m - s.lower_m)))
         if not len(s.obstacles):
             return out, out_m
+        if segments is None:
+            seg2 = (px[:, 1:] - px[:, :-1]) ** 2 + (py[:, 1:] - py[:, :-1]) ** 2
+            segments = seg2, np.sqrt(seg2)
         R, c = s.inflated_radii_m, s.centers_m
-        px, py = xy[0], xy[1]
         P, S = px.shape
         K = len(R)
-        h2max = (np.diff(px, axis=1) ** 2 + np.diff(py, axis=1) ** 2).max(axis=1)  # (P,)
-        # Suspect segments: an end with d^2 < R^2 + h^2/4, tested against the path's
-        # longest segment; both segments at each such vertex get the exact distance.
-        # The filter runs in float32 (the (K, P, S) arrays then stay in cache: 4x
-        # faster here) with a margin far above float32 rounding, so it never drops
-        # a suspect; the distances that decide are exact float64.
-        x32, y32, c32 = px.astype(np.float32), py.astype(np.float32), c.astype(np.float32)
-        d2 = (x32 - c32[:, 0, None, None]) ** 2 + (y32 - c32[:, 1, None, None]) ** 2  # (K, P, S)
-        scale2 = float(np.max(np.abs(c))) ** 2 + float(np.max(px**2 + py**2))
-        thr = (R**2)[:, None] + 0.25 * h2max  # (K, P)
-        thr = thr * (1.0 + 1e-4) + 1e-5 * scale2
-        hit = d2 < thr[..., None]
-        suspect = hit[..., :-1] | hit[..., 1:]  # segments with a suspect end, each once
-        k_idx, p_idx, s_idx = np.unravel_index(np.flatnonzero(suspect), suspect.shape)
+        # Only the nearest segment s* of each (obstacle k, candidate p) sets its depth,
+        # and only if it is nearer than R. It is no farther than any sample D, and one
+        # of its ends has d^2 < min(R, D)^2 + h^2/4 (h the path's longest segment).
+        # The filters below keep every segment with such an end. They run in float32
+        # with margins far above float32 rounding (rel. 1e-4, abs. 1e-5 of the
+        # coordinates' scale), so they never drop s*; a kept segment that is not s*
+        # changes no max, so the depths are those of all segments, bit for bit. The
+        # distances that decide are exact float64.
+        quarter_h2 = 0.25 * segments[0].max(axis=1)  # (P,)
+        # |c|^2 + |p|^2 bounds, from the extremes (NaN propagates, as over all samples)
+        scale2 = (float(np.abs(c).max()) ** 2 + float(np.maximum(-ext[0], ext[1]).max()) ** 2
+                  + float(np.maximum(-ext[2], ext[3]).max()) ** 2)
+        scale = np.sqrt(scale2)
+        # 1. Blocks of B segments: every end in a block is within the block's arc length
+        # on either side of its middle sample (reach), so a block whose middle sample is
+        # farther than sqrt(min(R, D)^2 + h^2/4) + reach holds no end of s* (the per-end
+        # test over all of (K, P, S) measured 2-3x slower).
+        B = _BLOCK
+        first = np.arange(0, S - 1, B)
+        mid = np.minimum(first + B // 2, S - 1)  # (blocks,)
+        seg = segments[1]
+        if first.size * B > S - 1:  # pad the short last block with zero-length segments
+            seg = np.concatenate([seg, np.zeros((P, first.size * B - (S - 1)))], axis=1)
+        halves = seg.reshape(P, 2 * first.size, B // 2)  # arc length of each half block
+        arc = halves[..., 0]
+        for t in range(1, B // 2):  # column adds: a sum over a short axis is 5x slower
+            arc = arc + halves[..., t]
+        reach = np.maximum(arc[:, 0::2], arc[:, 1::2])  # (P, blocks)
+        reach = (reach * (1.0 + 1e-4) + 1e-5 * scale).astype(np.float32)
+        c32 = c.astype(np.float32)
+        xm, ym = px[:, mid].astype(np.float32), py[:, mid].astype(np.float32)
+        dm = np.sqrt((xm - c32[:, 0, None, None]) ** 2 + (ym - c32[:, 1, None, None]) ** 2)
+        near = np.minimum(R[:, None], dm.min(axis=2) * (1.0 + 1e-4) + 1e-5 * scale)  # (K, P)
+        wide = np.sqrt((near**2 + quarter_h2) * (1.0 + 1e-4) + 1e-5 * scale2) * (1.0 + 1e-4) + 1e-5 * scale
+        k_idx, p_idx, b_idx = np.unravel_index(np.flatnonzero(dm < wide.astype(np.float32)[..., None] + reach),
+                                               dm.shape)  # (k, p)-major
         depth_m = np.zeros(P * K)  # deepest penetration of each (candidate, obstacle)
         if p_idx.size:
-            d = _segment_distance_pairs(px[p_idx, s_idx], py[p_idx, s_idx], px[p_idx, s_idx + 1],
-                                        py[p_idx, s_idx + 1], c[k_idx, 0], c[k_idx, 1])
-            np.maximum.at(depth_m, p_idx * K + k_idx, np.maximum(R[k_idx] - d, 0.0))
+            # 2. The ends of the kept blocks, (n, B + 1), and their segments, (n, B); a
+            # short last block repeats its last end and segment (harmless in a max).
+            j = np.minimum(b_idx[:, None] * B + np.arange(B + 1), S - 1)
+            i = p_idx[:, None] * S + j
+            fx, fy = px.reshape(-1), py.reshape(-1)
+            d2 = ((fx[i].astype(np.float32) - c32[k_idx, 0, None]) ** 2
+                  + (fy[i].astype(np.float32) - c32[k_idx, 1, None]) ** 2)
+            kp = k_idx * P + p_idx
+            new = np.concatenate(([True], kp[1:] != kp[:-1]))  # first row of each (k, p)
+            group = np.cumsum(new) - 1
+            nearest2 = np.minimum.reduceat(d2.reshape(-1), np.flatnonzero(new) * (B + 1))  # D^2 per (k, p)
+            thr = np.minimum(R[k_idx] ** 2, nearest2[group] * (1.0 + 1e-4) + 1e-5 * scale2) + quarter_h2[p_idx]
+            hit = d2 < (thr * (1.0 + 1e-4) + 1e-5 * scale2)[:, None]
+            r, col = np.nonzero(hit[:, :-1] | hit[:, 1:])
+            if r.size:
+                k_idx, p_idx = k_idx[r], p_idx[r]
+                a = p_idx * S + np.minimum(j[r, col], S - 2)
+                d = _segment_distance_pairs(fx[a], fy[a], fx[a + 1], fy[a + 1], c[k_idx, 0], c[k_idx, 1])
+                np.maximum.at(depth_m, p_idx * K + k_idx, np.maximum(R[k_idx] - d, 0.0))
         depth_m = depth_m.reshape(P, K)
         worst = (depth_m / R).max(axis=1)
         return np.maximum(worst, out), depth_m.sum(axis=1) + out_m
@@ -182,8 +231,14 @@ class PathCost:
         of every inflated obstacle, as :func:`toolkit.geometry.certify` decides.
         """
         xy = self.paths(X, coordinate_major=True)
-        length = np.sqrt(np.diff(xy[0], axis=1) ** 2 + np.diff(xy[1], axis=1) ** 2).sum(axis=1)
-        v_max, penetration_m = self.violations(xy)
+        # np.diff without its overhead; the segments are shared with violations
+        seg2 = np.subtract(xy[0, :, 1:], xy[0, :, :-1])
+        np.multiply(seg2, seg2, out=seg2)
+        dy = np.subtract(xy[1, :, 1:], xy[1, :, :-1])
+        seg2 += np.multiply(dy, dy, out=dy)  # dx^2 + dy^2, in place
+        seg = np.sqrt(seg2)
+        length = seg.sum(axis=1)
+        v_max, penetration_m = self.violations(xy, (seg2, seg))
         feasible = v_max == 0.0
         if self.formulation == "penalty":
             cost = length + self.beta * penetration_m
@@ -325,7 +380,8 @@ def _segment_distance_pairs(ax, ay, bx, by, cx, cy) -> np.ndarray:
     dx, dy = bx - ax, by - ay
     wx, wy = cx - ax, cy - ay
     dd = dx * dx + dy * dy
-    t = np.clip((wx * dx + wy * dy) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    t = (wx * dx + wy * dy) / np.where(dd > 0, dd, 1.0)
+    np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)  # np.clip's values, less overhead
     ex, ey = wx - t * dx, wy - t * dy
     return np.sqrt(ex * ex + ey * ey)
 

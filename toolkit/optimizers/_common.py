@@ -222,7 +222,7 @@ def gaussian_mutation(rng: np.random.Generator, x: np.ndarray, sigma: np.ndarray
     k = min(max(int(np.ceil(rate * d)), 1), d)
     ranks = np.argsort(rng.random((n, d)), axis=1)
     mask = np.zeros((n, d), dtype=bool)
-    np.put_along_axis(mask, ranks[:, :k], True, axis=1)
+    mask[np.arange(n)[:, None], ranks[:, :k]] = True  # put_along_axis, less overhead
     return x + mask * (sigma * rng.standard_normal((n, d)))
 
 

@@ -98,8 +98,11 @@ def minimize_hgamcpso(cost, bounds, *, pop_size: int = 50, max_iter: int = 100, 
                 keep = np.argsort(pool_f, kind="stable")[:h]
                 entering = keep[keep >= h] - h                   # indices into children
                 if entering.size:
-                    stay = np.sort(keep[keep < h]) + n_elite      # slots kept (absolute)
-                    slots = np.setdiff1d(np.arange(n_elite, pop_size), stay)  # displaced slots
+                    # displaced slots (absolute, ascending): those of the worst half not kept
+                    # (a mask; np.setdiff1d's sort-based set logic cost 10x more here)
+                    displaced = np.ones(h, dtype=bool)
+                    displaced[keep[keep < h]] = False
+                    slots = np.flatnonzero(displaced) + n_elite
                     x[slots], f[slots] = children[entering], fc[entering]
                     v[slots] = 0.0
                     better = fc[entering] < pbest_f[slots]
