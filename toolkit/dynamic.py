@@ -40,8 +40,9 @@ The paper's Section III.A in four stages, each a plain function over small objec
   evasive, each passing every check but the clearance) is adopted as a *best effort* if it
   beats the current plan by 2 cm (``"best_effort": true``), otherwise the robot keeps its
   plan; it retries (every ``retry_s``, backing off), and the event log and the summary say
-  that the safety distance will be / was breached, and by how much: nothing is hidden. With ``auto`` and ``replan``, a plan that keeps N but arrives
-  late is re-optimised again now and then to win time back (``"trigger": "improve"``).
+  that the safety distance will be / was breached, and by how much: nothing is hidden.
+* **Improvement**: with ``auto`` and ``replan``, a plan that keeps N but arrives late is
+  re-optimised again now and then to win time back (``"trigger": "improve"``).
 * **Simulator** (:func:`run_avoidance`): steps at the robot's sample time ``Ts``. The
   nominal profile is toppra's time-optimal law along the smoothed, certified path
   (:func:`toolkit.timing.smooth_path`) at a *cruise fraction* (default 0.7) of the wheel
@@ -743,7 +744,7 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", cr
     fails = 0  # consecutive decisions without a feasible option (retries back off)
     next_improve = -math.inf
     improve_fails = 0
-    stash = None  # (plan, time) held before an evasive manoeuvre, to return to
+    stash = None  # (plan, time, pose index) held before an evasive manoeuvre, to return to
     next_resume = -math.inf
     in_episode = False  # strategy "none" / infeasible: log once per episode
     clipped = 0
@@ -829,10 +830,7 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", cr
                         fails = 0
                         ev["reason"] = _choice_reason(strategy, chosen, options)
                         in_episode = False
-                    else:
-                        # best effort: keep deciding, as after a trigger with no option at all
-                        fails += 1
-                        retry_at = t + (Ts if ctx.pending_evade else min(retry_s * 2 ** max(fails - 2, 0), 3 * retry_s))
+                    else:  # best effort: keep deciding, as after a trigger with no option at all
                         why = "; ".join(_why_not(options))
                         ev["best_effort"] = True
                         ev["reason"] = (f"no option keeps N = {N:.3f} m ({why}); best effort: {chosen.action}"
@@ -844,8 +842,6 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", cr
                     if not math.isinf(plan.t_end):
                         stash = None
                 else:
-                    fails += 1
-                    retry_at = t + (Ts if ctx.pending_evade else min(retry_s * 2 ** max(fails - 2, 0), 3 * retry_s))
                     why = "; ".join(_why_not(options)) or "no option evaluated"
                     ev.update(action="none", time_loss_s=0.0,
                               reason=(f"no option keeps N = {N:.3f} m ({why}); keeping the plan: the safety "
@@ -853,6 +849,10 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", cr
                                       f"{N - d_pred[i_min]:.3f} m short)"
                                       + ("; evasive manoeuvres are tried at the next sample" if ctx.pending_evade else "")))
                     in_episode = True
+                if chosen is None or not chosen.feasible:
+                    # decide again later, backing off (at the next sample if evasive manoeuvres wait)
+                    fails += 1
+                    retry_at = t + (Ts if ctx.pending_evade else min(retry_s * 2 ** max(fails - 2, 0), 3 * retry_s))
                 events.append(ev)
             elif stash is not None and math.isinf(plan.t_end) and t >= next_resume - 1e-9:
                 # holding at (or heading for) a refuge: return to the path once that keeps N

@@ -159,7 +159,7 @@ class ReplanNLP:
 
     # -- build
     def _build(self):
-        key = (self.robot, self.M, self.K, self.S, self.P, self.n_tail, self.max_iter, "jerk")
+        key = (self.robot, self.M, self.K, self.S, self.P, self.n_tail, self.max_iter)
         if key in _CACHE:
             self._opti = _CACHE[key]
             return
@@ -293,7 +293,9 @@ class ReplanNLP:
         of *that* plan and rejoins it (a feasible re-timed plan is then a feasible start, and
         the NLP can only improve on it). ``starts``: explicit ``(name, base, (X, U, tau_e))``
         starts tried first (the evasive manoeuvres); ``reverse``: the body speed may be
-        negative (the robot may back up); ``use_previous``: try the previous solution. The best result (no slack left, then the earliest
+        negative (the robot may back up); ``use_previous``: try the previous solution;
+        ``u_prev2``: the command before ``u_prev`` (default ``u_prev``), for the jerk rows,
+        which bind only with ``jerk_limited``. The best result (no slack left, then the earliest
         arrival) is returned as a dict with ``ok``, ``status``, ``U`` (M, 2), ``X``, ``tau_e``
         (rejoin time on ``base``), ``base`` (the trajectory rejoined), ``arrival_s``,
         ``slack_m2`` (largest obstacle-constraint slack), ``iterations``, ``solve_time_s``,
@@ -456,10 +458,15 @@ class ReplanNLP:
         Sn = traj.sample(t_start + self.Ts * np.arange(self.M + 1))
         X_g = np.vstack([Sn[:, 0], Sn[:, 1], Sn[:, 2] - shift])
         X_g[:, 0] = pose0
+        return X_g, self.commands_guess(X_g)
+
+    def commands_guess(self, X_g: np.ndarray) -> np.ndarray:
+        """Wheel commands ``(2, M)`` of the arcs through guessed nodes ``(3, M + 1)``, clipped to
+        the wheel speed limit."""
         v_g, w_g, _ = arc_commands(X_g.T, self.Ts)
         vr_g, vl_g = body_to_wheel_speeds(v_g, w_g, self.robot.wheel_base_m)
         vmax = self.robot.max_wheel_speed_mps
-        return X_g, np.clip(np.vstack([vr_g, vl_g]), -vmax, vmax)
+        return np.clip(np.vstack([vr_g, vl_g]), -vmax, vmax)
 
     @staticmethod
     def _obstacle_d2(X_g, obs_par):
@@ -589,12 +596,12 @@ def replan_option(plan: Trajectory, obs, t_start: float, state: dict, ctx) -> Op
 
 
 def _checked_option(res: dict, plan: Trajectory, obs, t_start: float, state: dict, ctx, t0: float, *,
-                    mode: str = "replan", goal_xy=None, verify_s: float | None = None,
+                    mode: str = "replan", verify_s: float | None = None,
                     loss_ref_s: float | None = None) -> Option:
     """An NLP answer checked independently of the NLP: the commands re-integrated with the
     exact-arc model, the wheel limits, the window path certified against the static
-    scenario, the rejoin, the end at the goal (``goal_xy``, default the end of ``plan``; None
-    with ``mode="evade"``: the plan ends in a hold) and the predicted clearance over
+    scenario, the rejoin, the end at the goal (the end of ``plan``; not with
+    ``mode="evade"``: that plan ends in a hold) and the predicted clearance over
     ``verify_s`` (default ``ctx.verify_s``).
 
     The option is *feasible* if it keeps ``N + margin/2`` on the prediction; an answer that
@@ -611,7 +618,7 @@ def _checked_option(res: dict, plan: Trajectory, obs, t_start: float, state: dic
     Uh = np.vstack([np.asarray(state.get("wheels_prev", state["wheels"]))[None], np.asarray(state["wheels"])[None], U])
     dU = np.abs(np.diff(Uh[1:], axis=0)) / Ts
     jerk = np.abs(np.diff(Uh, 2, axis=0)) / Ts**2
-    over_jerk = getattr(ctx, "jerk_limited", False) and float(jerk.max()) > robot.max_wheel_jerk_mps3 * (1 + 1e-6)
+    over_jerk = ctx.jerk_limited and float(jerk.max()) > robot.max_wheel_jerk_mps3 * (1 + 1e-6)
     if (vmax > robot.max_wheel_speed_mps * (1 + 1e-6) or float(dU.max()) > robot.max_wheel_accel_mps2 * (1 + 1e-6)
             or over_jerk):
         return Option("replan", False, reason="NLP commands exceed the wheel limits",
@@ -633,8 +640,7 @@ def _checked_option(res: dict, plan: Trajectory, obs, t_start: float, state: dic
         return Option("replan", False, reason=f"window misses the rejoin point by {end_gap:.3f} m",
                       solve_time_s=time.perf_counter() - t0, detail=detail)
     if mode != "evade":
-        gx, gy = (plan.x[-1], plan.y[-1]) if goal_xy is None else goal_xy
-        goal_gap = float(np.hypot(new.x[-1] - gx, new.y[-1] - gy))
+        goal_gap = float(np.hypot(new.x[-1] - plan.x[-1], new.y[-1] - plan.y[-1]))
         if goal_gap > 0.01:
             return Option("replan", False, reason=f"re-optimised plan ends {goal_gap:.3f} m from the goal",
                           solve_time_s=time.perf_counter() - t0, detail=detail)
@@ -651,7 +657,7 @@ def _checked_option(res: dict, plan: Trajectory, obs, t_start: float, state: dic
 
 def _jerk_args(state: dict, ctx) -> dict:
     """The NLP's jerk rows: from the two last commands, when the run is jerk-limited."""
-    return {"u_prev2": state.get("wheels_prev"), "jerk_limited": bool(getattr(ctx, "jerk_limited", False))}
+    return {"u_prev2": state.get("wheels_prev"), "jerk_limited": ctx.jerk_limited}
 
 
 # ----------------------------------------------------------------------------- evade and resume
@@ -778,11 +784,8 @@ def evade_options(plan: Trajectory, obs, t_start: float, state: dict, ctx, max_s
         t1 = time.perf_counter()
         hold = hold_trajectory(pose_r, t_start, plan.h, span, plan.wheel_base_m, "evade")
         X_g = _route_guess(route, pose0, backing, M, Ts)
-        X_g[2, -1] = X_g[2, -2]
-        v_g, w_g, _ = arc_commands(X_g.T, Ts)
-        vr_g, vl_g = body_to_wheel_speeds(v_g, w_g, plan.wheel_base_m)
-        vmax = ctx.robot.max_wheel_speed_mps
-        U_g = np.clip(np.vstack([vr_g, vl_g]), -vmax, vmax)
+        X_g[2, -1] = X_g[2, -2]  # the one-sided gradient at the end: hold the heading
+        U_g = nlp.commands_guess(X_g)
         res = nlp.solve(None, obs, t_start, pose0, state["wheels"], need, ctx.scenario, reverse=True,
                         use_previous=False, budget_iterations=0,
                         starts=[("refuge", hold, (X_g, U_g, t_start + M * Ts))], **_jerk_args(state, ctx))
@@ -817,7 +820,6 @@ def resume_option(stash: Trajectory, tau_dep: float, obs, t_start: float, state:
         return Option("replan", False, reason="the stashed plan is over", detail={"mode": "resume"})
     pose0 = np.asarray(state["pose"], dtype=float)
     M, Ts = nlp.M, nlp.Ts
-    vmax = ctx.robot.max_wheel_speed_mps
     dep = stash.sample(tau_dep)[0, :2]
     # the way back: the poses driven since the departure, reversed (standstills dropped);
     # driving them backwards is feasible (the exact-arc model is time-reversible)
@@ -867,9 +869,7 @@ def resume_option(stash: Trajectory, tau_dep: float, obs, t_start: float, state:
             X_g = (1 - blend) * pose0[:, None] + blend * Sb
         X_g[:, 0] = pose0
         X_g[2] = pose0[2] + np.unwrap(X_g[2] - pose0[2])
-        v_g, w_g, _ = arc_commands(X_g.T, Ts)
-        vr_g, vl_g = body_to_wheel_speeds(v_g, w_g, stash.wheel_base_m)
-        guess = (X_g, np.clip(np.vstack([vr_g, vl_g]), -vmax, vmax), t_start + M * Ts)
+        guess = (X_g, nlp.commands_guess(X_g), t_start + M * Ts)
         tries, fresh_no = 0, fresh_no + 1
     res = nlp.solve(late, obs, t_start, pose0, state["wheels"], need, ctx.scenario, reverse=True,
                     use_previous=False, budget_iterations=0, starts=[("resume", late, guess)],

@@ -40,10 +40,10 @@ Backends: ``"osqp"`` (default) calls OSQP directly: the problem is set up once p
 speed-only first solve runs in a workspace of its own on the ``T`` and interval rows (a third
 of the rows, about 3 us per ADMM iteration against 6-9 us; median 300 iterations, about 1 ms
 for 101 nodes), the acceleration rounds warm from it (median 25 iterations, about 0.5 ms;
-long crawls reach the 1000-iteration cap, 5-7 ms). A whole trigger (:func:`rescale_options`,
-``bench/encounters.py --n 90``, its 381 decisions replayed, CPU time on 2 busy cores): median
-0.3 ms (most triggers have no choice the speed bounds can meet), 3.5 ms for the 109 that
-solve a QP, p99 15 ms, max 34 ms. ``"cvxpy"`` builds the same QP once with
+long crawls reach the 1000-iteration cap, 5-7 ms). A whole rescaling decision
+(``python bench/encounters.py --n 500 --workers 2``, strategy rescale): median 0.4 ms (most
+triggers have no choice the speed bounds can meet), p99 25 ms; one option median 0.02 ms,
+p99 9 ms. ``"cvxpy"`` builds the same QP once with
 :class:`cvxpy.Parameter` data (DPP, so a re-solve does not rebuild it) and solves it with
 OSQP through cvxpy (about 4-6 ms per solve, over the 5 ms budget of a trigger with its few
 SCP solves): it is the readable reference and is tested to give the same solution.
@@ -58,7 +58,7 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from .dynamic import Option, Trajectory, predict_clearance, verify_plan
+from .dynamic import Option, Trajectory, verify_plan
 from .kinematics import body_to_wheel_speeds
 
 __all__ = ["RescaleQP", "QPSolution", "conflict_intervals", "conflict_zones", "warp_trajectory",

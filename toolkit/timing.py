@@ -811,10 +811,11 @@ def _ruckig_calc(inp, dt: float | None = None):
 
     from ruckig import DurationDiscretization, Result, Ruckig, Trajectory
 
-    otg = Ruckig(1, dt) if dt else Ruckig(1)
+    n = inp.degrees_of_freedom
+    otg = Ruckig(n, dt) if dt else Ruckig(n)
     if dt:
         inp.duration_discretization = DurationDiscretization.Discrete
-    traj = Trajectory(1)
+    traj = Trajectory(n)
     t0 = time.perf_counter()
     try:
         res = otg.calculate(inp, traj)
@@ -1329,8 +1330,7 @@ class WheelJerkFilter:
         ``v``, ``a``, ``target``: one value per wheel (m/s, m/s^2, m/s). The target is
         clipped to the speed limit; a state that is not :meth:`admissible` is a ValueError.
         """
-        from ruckig import ControlInterface, InputParameter, Result, Ruckig, Synchronization
-        from ruckig import Trajectory as _RTraj
+        from ruckig import ControlInterface, InputParameter, Synchronization
 
         v = np.asarray(v, dtype=float).reshape(-1)
         a = np.asarray(a, dtype=float).reshape(-1)
@@ -1355,13 +1355,7 @@ class WheelJerkFilter:
         inp.max_velocity = [v_lim] * n  # not used by the velocity interface (see the class docstring)
         inp.max_acceleration = [a_lim] * n
         inp.max_jerk = [j_lim] * n
-        traj = _RTraj(n)
-        try:
-            res = Ruckig(n).calculate(inp, traj)
-        except Exception as exc:  # RuckigError on invalid input
-            raise TimingError(f"ruckig failed: {exc}") from None
-        if res not in (Result.Working, Result.Finished):
-            raise TimingError(f"ruckig failed: {res}")
+        traj, _ = _ruckig_calc(inp)
         _, v1, a1 = traj.at_time(self.dt)
         return tuple(float(x) for x in v1), tuple(float(x) for x in a1)
 
