@@ -10,6 +10,7 @@ from importlib import import_module
 __version__ = "0.1.0"
 
 _EXPORTS = {
+    "ToolkitError": "errors", "InputError": "errors", "SolveError": "errors",
     "Scenario": "scenario", "Robot": "scenario", "Circle": "scenario", "MovingObstacle": "scenario",
     "ScenarioError": "scenario", "load_scenario": "scenario", "scenario_from_dict": "scenario",
     "save_scenario": "scenario", "certify": "geometry", "path_length": "geometry",

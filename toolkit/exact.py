@@ -65,6 +65,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from .geometry import Certificate, certify, path_length, segment_point_distance
+from .errors import InputError, SolveError
 from .scenario import Scenario, ScenarioError
 
 __all__ = [
@@ -83,11 +84,11 @@ TOL_M = 1e-10
 _TINY = 1e-300
 
 
-class UnreachableError(ValueError):
-    """No valid path joins the start and the goal."""
+class UnreachableError(InputError):
+    """No valid path joins the start and the goal: the scenario itself admits none."""
 
 
-class CertificationError(RuntimeError):
+class CertificationError(SolveError):
     """The polyline of the exact path failed :func:`certify` (should not happen)."""
 
 

@@ -6,6 +6,8 @@ import os
 import tempfile
 from pathlib import Path
 
+from .errors import InputError
+
 __all__ = ["write_text_atomic", "write_json_atomic"]
 
 
@@ -49,7 +51,7 @@ def write_json_atomic(path: str | os.PathLike, data) -> None:
 PROFILE_CSV_HEADER = "t_s,x_m,y_m,theta_rad,v_mps,omega_radps,v_right_mps,v_left_mps,w_right_radps,w_left_radps"
 
 
-class ProfileCSVError(ValueError):
+class ProfileCSVError(InputError):
     """A wheel-profile CSV that cannot be read: the message names the file and line."""
 
 

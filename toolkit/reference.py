@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.polynomial import Chebyshev, Polynomial
 
+from .errors import InputError
 from .geometry import Certificate, certify, path_length, polyline_point_distance
 from .kinematics import body_to_wheel_speeds, wheel_speeds_to_rates
 from .scenario import Robot, Scenario
@@ -60,7 +61,7 @@ __all__ = [
 PAPER_EQ24_CM = (-4.8791e-13, 5.6773e-10, -2.4954e-7, 4.886e-5, -0.0053179, 0.14714, 753.15)
 
 
-class NotMonotoneError(ValueError):
+class NotMonotoneError(InputError):
     """The path is not monotone in x, so it is no graph y(x): use ``form="parametric"``."""
 
 

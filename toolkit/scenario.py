@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from .errors import InputError
+
 __all__ = [
     "ScenarioError",
     "Circle",
@@ -31,7 +33,7 @@ __all__ = [
 _UNIT_SCALE = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 
 
-class ScenarioError(ValueError):
+class ScenarioError(InputError):
     """Bad scenario input. The message names the offending field, in one line."""
 
 

@@ -58,6 +58,7 @@ import numpy as np
 from scipy.interpolate import BSpline, make_interp_spline
 from scipy.ndimage import gaussian_filter1d
 
+from .errors import InputError, SolveError
 from .geometry import Certificate, certify, path_length
 from .scenario import Robot, Scenario
 
@@ -84,12 +85,12 @@ __all__ = [
 ]
 
 
-class TimingError(RuntimeError):
+class TimingError(SolveError):
     """A time parameterisation could not be computed (toppra returned None, ruckig failed,
     or no certified smoothing of the path was found). The message says which."""
 
 
-class BrakingDistanceError(ValueError):
+class BrakingDistanceError(InputError):
     """The requested stop (or speed change) does not fit in the distance available:
     ruckig, which ignores position limits, would overshoot the point and reverse."""
 
