@@ -1,7 +1,9 @@
-"""The ``path-toolkit`` command line (DESIGN.md, "Command line").
+"""The ``path-toolkit`` command line (docs/formats.md, "Command line"); ``python -m toolkit`` too.
 
 Exit status: 0 done and valid; 1 done but the result is not valid (reason on
-stderr, result still written); 2 bad input or usage (one line, no traceback).
+stderr, result still written); 2 bad input or usage (one line, no traceback);
+3 internal error; 130 interrupted.
+A SCENARIO argument that is not an existing file names a bundled scenario (``toolkit.bundled``).
 Heavy packages (casadi, toppra, cvxpy) are imported by the commands that use them.
 """
 from __future__ import annotations
@@ -15,7 +17,15 @@ from .optimizers import ALGORITHMS  # a name table: imports no algorithm module
 __all__ = ["main", "UsageError"]
 
 ALGORITHM_NAMES = tuple(ALGORITHMS)
-DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+DOCS = "docs/formats.md in the source repository"
+
+EXIT_CODES = """exit status:
+  0    done and valid
+  1    done but the result is not valid (no collision-free path, a profile over the
+       wheel limits, the safety distance breached): reason on stderr, result still written
+  2    bad input or usage: one line naming the argument or field, no traceback
+  3    internal error (a bug): one line; --debug shows the traceback
+  130  interrupted (Ctrl-C)"""
 
 
 class UsageError(Exception):
@@ -27,10 +37,12 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
-def _load(path: str):
+def _load(arg: str):
+    """Load SCENARIO: an existing file, else the bundled scenario of that name."""
+    from .bundled import resolve_scenario
     from .scenario import load_scenario
 
-    return load_scenario(path)
+    return load_scenario(resolve_scenario(arg))
 
 
 def _positive_int(text: str) -> int:
@@ -53,11 +65,28 @@ def _seed(text: str) -> int:
     return v
 
 
+def _emit_json(out: str, data) -> None:
+    """Write a result JSON to file ``out``, or to stdout when ``out`` is ``-``."""
+    if out == "-":
+        import json
+
+        sys.stdout.write(json.dumps(data, indent=2) + "\n")
+        sys.stdout.flush()
+        return
+    from .export import write_json_atomic
+
+    write_json_atomic(out, data)
+
+
+def _info_stream(args):
+    """Where the one-line summaries go: stderr when stdout carries the result (``--out -``)."""
+    return sys.stderr if getattr(args, "out", None) == "-" else sys.stdout
+
+
 # ----------------------------------------------------------------------------- commands
 
 
 def cmd_plan(args) -> int:
-    from .export import write_json_atomic
     from .planning import plan
 
     scen = _load(args.scenario)
@@ -67,14 +96,14 @@ def cmd_plan(args) -> int:
             f"{'valid' if res.valid else 'NOT valid'}, min clearance {res.certificate.min_clearance_m:.4f} m, "
             f"best at iteration {res.iterations_to_best}, {res.optimizer.evaluations} evaluations, "
             f"{res.wall_time_s:.3f} s")
-    print(line)
+    print(line, file=_info_stream(args))
     if res.refined is not None:
         r = res.refined
         print(f"refined: length {r.length_m:.4f} m, {'valid' if r.valid else 'NOT valid'}, "
               f"status {r.status}{'' if r.refined else ' (kept the input path: ' + r.reason + ')'}, "
-              f"{r.wall_time_s:.3f} s")
+              f"{r.wall_time_s:.3f} s", file=_info_stream(args))
     if args.out:
-        write_json_atomic(args.out, res.to_dict())
+        _emit_json(args.out, res.to_dict())
     if args.plot:
         from .plot import plot_paths
 
@@ -90,21 +119,20 @@ def cmd_plan(args) -> int:
 
 def cmd_exact(args) -> int:
     from .exact import UnreachableError, exact_shortest_path
-    from .export import write_json_atomic
 
     scen = _load(args.scenario)
     try:
         ex = exact_shortest_path(scen)
     except UnreachableError as exc:
         if args.out:
-            write_json_atomic(args.out, {"scenario": scen.name, "length_m": None, "valid": False,
+            _emit_json(args.out, {"scenario": scen.name, "length_m": None, "valid": False,
                                          "reason": str(exc), "path_m": []})
         print(f"path-toolkit exact: {exc}", file=sys.stderr)
         return 1
     print(f"{scen.name}: exact shortest path {ex.length_m:.6f} m "
-          f"({len(ex.path_m)} points, {ex.wall_time_s * 1e3:.1f} ms)")
+          f"({len(ex.path_m)} points, {ex.wall_time_s * 1e3:.1f} ms)", file=_info_stream(args))
     if args.out:
-        write_json_atomic(args.out, {"scenario": scen.name, "length_m": float(ex.length_m), "valid": True,
+        _emit_json(args.out, {"scenario": scen.name, "length_m": float(ex.length_m), "valid": True,
                                      "min_clearance_m": float(ex.certificate.min_clearance_m)
                                      if ex.certificate.min_clearance_m != float("inf") else None,
                                      "polyline_length_m": float(ex.polyline_length_m),
@@ -258,79 +286,142 @@ def cmd_study(args) -> int:
 def cmd_demo(args) -> int:
     from .demo import run_demo
 
-    return run_demo(Path(args.out), data_dir=DATA_DIR)
+    return run_demo(Path(args.out))
+
+
+def cmd_scenarios(args) -> int:
+    from .bundled import bundled_names, copy_bundled, scenario_summary
+
+    if args.copy is None:
+        names = bundled_names()
+        width = max(map(len, names), default=0)
+        for name in names:
+            print(f"{name:<{width}}  {scenario_summary(name)}")
+        return 0
+    written = copy_bundled(args.copy, force=args.force)
+    for f in written:
+        print(f"wrote {f}")
+    return 0
 
 
 # ----------------------------------------------------------------------------- parser
 
 
+class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Keeps the epilogs' line breaks and appends each option's default to its help."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if "%(default)" in text or action.default is argparse.SUPPRESS or not action.option_strings:
+            return text
+        if action.default is None:
+            return text  # the help says what happens without the option
+        shown = "off" if action.default is False else "%(default)s"
+        return f"{text} (default: {shown})"
+
+
+def _command(sub, name: str, help: str, example: str, description: str = ""):
+    """A subcommand whose help ends with an example."""
+    return sub.add_parser(name, help=help, description=description or help, formatter_class=_HelpFormatter,
+                          epilog=f"example:\n  {example}\n\nFormats: {DOCS}.")
+
+
+def _scenario_arg(q, nargs=None) -> None:
+    q.add_argument("scenario" if nargs is None else "scenarios", metavar="SCENARIO", nargs=nargs,
+                   help="scenario JSON file, or the name of a bundled scenario (see `path-toolkit scenarios`)")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="path-toolkit", description="Path planning, refinement, wheel profiles and moving-"
-                "obstacle avoidance for differential-drive robots. SI units throughout.")
+    from . import __version__
+
+    p = _Parser(prog="path-toolkit", formatter_class=_HelpFormatter,
+                description="Path planning, refinement, wheel profiles and moving-obstacle avoidance for "
+                "differential-drive robots. SI units throughout (m, s, rad).",
+                epilog=f"{EXIT_CODES}\n\nScenario schema, result JSON, CSV columns and exit codes: {DOCS}.\n"
+                "Run `path-toolkit COMMAND --help` for a command's options and an example.")
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    q = sub.add_parser("plan", help="global plan with a metaheuristic, optional CasADi refinement")
-    q.add_argument("scenario", metavar="SCENARIO")
-    q.add_argument("--algorithm", choices=ALGORITHM_NAMES, default="hgamcpso")
-    q.add_argument("--seed", type=_seed, default=0, help="random seed (default 0: runs are repeatable)")
-    q.add_argument("--pop", type=_positive_int, default=50, help="population size (default 50)")
-    q.add_argument("--iters", type=_positive_int, default=100, help="iterations (default 100)")
-    q.add_argument("--points", type=_positive_int, default=4, help="spline control points (default 4)")
+    q = _command(sub, "plan", "global plan with a metaheuristic, optional CasADi refinement",
+                 "path-toolkit plan paper_experiment1 --algorithm hgamcpso --seed 1 --refine --out plan.json "
+                 "--plot plan.png")
+    _scenario_arg(q)
+    q.add_argument("--algorithm", choices=ALGORITHM_NAMES, default="hgamcpso", help="metaheuristic")
+    q.add_argument("--seed", type=_seed, default=0, help="random seed (runs are repeatable)")
+    q.add_argument("--pop", type=_positive_int, default=50, help="population size")
+    q.add_argument("--iters", type=_positive_int, default=100, help="iterations")
+    q.add_argument("--points", type=_positive_int, default=4, help="spline control points")
     q.add_argument("--formulation", choices=("penalty", "deb", "paper"), default="penalty",
-                   help="path cost and answer rule (default penalty; see toolkit.planning)")
+                   help="path cost and answer rule (see toolkit.planning)")
     q.add_argument("--refine", action="store_true", help="refine with CasADi/IPOPT")
-    q.add_argument("--out", metavar="FILE", help="plan-result JSON")
-    q.add_argument("--plot", metavar="FILE", help="PNG of the path on the map")
+    q.add_argument("--out", metavar="FILE", help="plan-result JSON ('-' for stdout; default: not written)")
+    q.add_argument("--plot", metavar="FILE", help="PNG of the path on the map (default: not drawn)")
     q.set_defaults(func=cmd_plan)
 
-    q = sub.add_parser("exact", help="the certified shortest path (tangent visibility graph)")
-    q.add_argument("scenario", metavar="SCENARIO")
-    q.add_argument("--out", metavar="FILE", help="JSON with length_m and path_m")
+    q = _command(sub, "exact", "the certified shortest path (tangent visibility graph)",
+                 "path-toolkit exact paper_experiment1 --out exact.json")
+    _scenario_arg(q)
+    q.add_argument("--out", metavar="FILE", help="JSON with length_m and path_m ('-' for stdout; default: not written)")
     q.set_defaults(func=cmd_exact)
 
-    q = sub.add_parser("profile", help="wheel profiles (CSV) of a planned path")
-    q.add_argument("scenario", metavar="SCENARIO")
+    q = _command(sub, "profile", "wheel profiles (CSV) of a planned path",
+                 "path-toolkit profile paper_experiment1 --from plan.json --method toppra --csv wheels.csv "
+                 "--plot wheels.png")
+    _scenario_arg(q)
     q.add_argument("--from", dest="from_result", metavar="RESULT.json",
                    help="plan or exact result to time (default: plan with hgamcpso and refine first)")
-    q.add_argument("--method", choices=("toppra", "ruckig", "polyfit"), default="toppra")
+    q.add_argument("--method", choices=("toppra", "ruckig", "polyfit"), default="toppra",
+                   help="time parameterisation: speed+accel limits, +jerk, or the paper's polynomial fit")
     q.add_argument("--form", choices=("auto", "yx", "parametric"), default="auto",
                    help="polyfit only: the paper's y(x), the parametric x(s), y(s), or y(x) when possible")
-    q.add_argument("--csv", metavar="FILE", required=True, help="wheel-profile CSV (DESIGN.md columns)")
-    q.add_argument("--plot", metavar="FILE", help="PNG of the wheel velocities")
+    q.add_argument("--csv", metavar="FILE", required=True, help="wheel-profile CSV (required; '-' for stdout)")
+    q.add_argument("--plot", metavar="FILE", help="PNG of the wheel velocities (default: not drawn)")
     q.set_defaults(func=cmd_profile)
 
-    q = sub.add_parser("avoid", help="drive the planned path among moving obstacles")
-    q.add_argument("scenario", metavar="SCENARIO")
+    q = _command(sub, "avoid", "drive the planned path among moving obstacles",
+                 "path-toolkit avoid paper_experiment2 --strategy auto --csv run.csv --out run.json --plot run.png")
+    _scenario_arg(q)
     q.add_argument("--strategy", choices=("auto", "rescale", "replan"), default="auto",
                    help="change speed (QP), re-optimise locally (CasADi), or the cheaper feasible one")
     q.add_argument("--from", dest="from_result", metavar="RESULT.json",
                    help="plan or exact result to drive (default: plan with hgamcpso and refine first)")
     q.add_argument("--cruise", type=float, default=0.7,
-                   help="nominal speed as a fraction of the wheel limits (default 0.7: headroom to speed up)")
+                   help="nominal speed as a fraction of the wheel limits (headroom to speed up)")
     q.add_argument("--no-evade", action="store_true",
                    help="the paper's two methods only: no evasive manoeuvre to a refuge off the path")
-    q.add_argument("--csv", metavar="FILE", help="the executed run (wheel-profile CSV)")
-    q.add_argument("--out", metavar="FILE", help="JSON summary with the event log")
-    q.add_argument("--plot", metavar="FILE", help="PNG: paths, distance to the obstacles, wheel velocities")
+    q.add_argument("--csv", metavar="FILE", help="the executed run (wheel-profile CSV; default: not written)")
+    q.add_argument("--out", metavar="FILE", help="JSON summary with the event log (default: not written)")
+    q.add_argument("--plot", metavar="FILE",
+                   help="PNG: paths, distance to the obstacles, wheel velocities (default: not drawn)")
     q.set_defaults(func=cmd_avoid)
 
-    q = sub.add_parser("study", help="batch comparison, one CSV row per run")
-    q.add_argument("scenarios", metavar="SCENARIO", nargs="+")
+    q = _command(sub, "study", "batch comparison, one CSV row per run",
+                 "path-toolkit study paper_experiment1 sparse_3 cluttered_28 --seeds 20 --workers 2 --refine "
+                 "--exact --out study.csv")
+    _scenario_arg(q, nargs="+")
     q.add_argument("--algorithms", nargs="+", choices=ALGORITHM_NAMES, metavar="ALG",
-                   help=f"algorithms (default all: {' '.join(ALGORITHM_NAMES)})")
-    q.add_argument("--seeds", type=_positive_int, default=5, help="seeds 0..N-1 per algorithm (default 5)")
-    q.add_argument("--workers", type=_positive_int, default=None, help="processes (default: CPU count)")
-    q.add_argument("--pop", type=_positive_int, default=50)
-    q.add_argument("--iters", type=_positive_int, default=100)
-    q.add_argument("--points", type=_positive_int, default=4)
+                   help=f"algorithms (default: all, {' '.join(ALGORITHM_NAMES)})")
+    q.add_argument("--seeds", type=_positive_int, default=5, help="seeds 0..N-1 per algorithm")
+    q.add_argument("--workers", type=_positive_int, default=None, help="processes (default: the CPU count)")
+    q.add_argument("--pop", type=_positive_int, default=50, help="population size")
+    q.add_argument("--iters", type=_positive_int, default=100, help="iterations")
+    q.add_argument("--points", type=_positive_int, default=4, help="spline control points")
     q.add_argument("--refine", action="store_true", help="also refine every path")
     q.add_argument("--exact", action="store_true", help="report the ratio to the exact optimum")
-    q.add_argument("--out", metavar="FILE.csv", required=True)
+    q.add_argument("--out", metavar="FILE.csv", required=True, help="study CSV, one row per run (required)")
     q.set_defaults(func=cmd_study)
 
-    q = sub.add_parser("demo", help="the whole pipeline on the bundled paper scenario")
-    q.add_argument("--out", metavar="DIR", default="out", help="output folder (default ./out)")
+    q = _command(sub, "demo", "the whole pipeline on the bundled paper scenario", "path-toolkit demo --out out")
+    q.add_argument("--out", metavar="DIR", default="out", help="output folder")
     q.set_defaults(func=cmd_demo)
+
+    q = _command(sub, "scenarios", "list the bundled scenarios, or copy them out",
+                 "path-toolkit scenarios --copy my_scenarios",
+                 description="List the bundled scenarios (name and first line of the description); any "
+                 "command's SCENARIO argument accepts these names. --copy DIR writes them as files to edit.")
+    q.add_argument("--copy", metavar="DIR", help="copy every bundled scenario file into DIR (default: only list)")
+    q.add_argument("--force", action="store_true", help="with --copy: overwrite files that already exist")
+    q.set_defaults(func=cmd_scenarios)
     return p
 
 

@@ -24,7 +24,9 @@ def _table(headers: list[str], rows: list[list]) -> str:
     return "\n".join(lines)
 
 
-def run_demo(out_dir: Path, data_dir: Path) -> int:
+def run_demo(out_dir: Path) -> int:
+    """Run the demo on the bundled scenarios (:mod:`toolkit.bundled`), writing under ``out_dir``."""
+    from .bundled import bundled_path
     from .exact import exact_shortest_path
     from .export import write_json_atomic
     from .optimizers import ALGORITHMS
@@ -33,11 +35,8 @@ def run_demo(out_dir: Path, data_dir: Path) -> int:
     from .scenario import load_scenario
     from .study import result_row, write_study_csv
 
-    scen_file = data_dir / "paper_experiment1.json"
-    if not scen_file.exists():
-        print(f"path-toolkit demo: bundled scenario not found at {scen_file}", file=sys.stderr)
-        return 2
-    scen = load_scenario(scen_file)
+    out_dir = Path(out_dir)
+    scen = load_scenario(bundled_path("paper_experiment1"))
     out_dir.mkdir(parents=True, exist_ok=True)
     print(f"scenario {scen.name}: {len(scen.obstacles)} obstacles, start {scen.start_m} m, goal {scen.goal_m} m")
     print("(a reconstruction: the paper does not give the obstacles' positions)\n")
@@ -98,25 +97,23 @@ def run_demo(out_dir: Path, data_dir: Path) -> int:
     print(_table(["method", "duration_s", "peak_wheel_mps", "peak_wheel_mps2", "reint_err_m", "check"], prof_rows))
 
     # Experiment 2: the same static scene with the paper's moving obstacle
-    exp2_file = data_dir / "paper_experiment2.json"
-    if exp2_file.exists():
-        from .dynamic import run_avoidance
-        from .plot_dynamic import plot_avoidance
+    from .dynamic import run_avoidance
+    from .plot_dynamic import plot_avoidance
 
-        exp2 = load_scenario(exp2_file)
-        av_rows = []
-        for strategy in ("auto", "rescale", "replan"):
-            run = run_avoidance(exp2, timed, strategy=strategy)
-            s = run.summary
-            write_profile_csv(run.profile, out_dir / f"avoid_{strategy}.csv")
-            write_json_atomic(out_dir / f"avoid_{strategy}.json", s)
-            plot_avoidance(run, exp2, path=out_dir / f"avoid_{strategy}.png")
-            all_valid &= bool(s["safety_kept"]) and run.check.ok
-            av_rows.append([strategy, ", ".join(e["action"] for e in s["events"]) or "-",
-                            f"{s['min_distance_m']:.3f}", "yes" if s["safety_kept"] else "NO",
-                            f"{s['duration_s']:.1f}", f"{s['nominal_duration_s']:.1f}"])
-        print(f"\nExperiment 2 ({exp2.name}): moving obstacle, safety distance N = {exp2.safety_distance_m:g} m")
-        print(_table(["strategy", "actions", "min_dist_m", "N_kept", "duration_s", "nominal_s"], av_rows))
+    exp2 = load_scenario(bundled_path("paper_experiment2"))
+    av_rows = []
+    for strategy in ("auto", "rescale", "replan"):
+        run = run_avoidance(exp2, timed, strategy=strategy)
+        s = run.summary
+        write_profile_csv(run.profile, out_dir / f"avoid_{strategy}.csv")
+        write_json_atomic(out_dir / f"avoid_{strategy}.json", s)
+        plot_avoidance(run, exp2, path=out_dir / f"avoid_{strategy}.png")
+        all_valid &= bool(s["safety_kept"]) and run.check.ok
+        av_rows.append([strategy, ", ".join(e["action"] for e in s["events"]) or "-",
+                        f"{s['min_distance_m']:.3f}", "yes" if s["safety_kept"] else "NO",
+                        f"{s['duration_s']:.1f}", f"{s['nominal_duration_s']:.1f}"])
+    print(f"\nExperiment 2 ({exp2.name}): moving obstacle, safety distance N = {exp2.safety_distance_m:g} m")
+    print(_table(["strategy", "actions", "min_dist_m", "N_kept", "duration_s", "nominal_s"], av_rows))
     print(f"\nwrote {out_dir}/paths.png, convergence.png, runs.csv, plan_*.json, exact.json, "
           f"profile_toppra.csv, wheels_toppra.png, avoid_*.csv|json|png")
     if not all_valid:
