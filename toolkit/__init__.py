@@ -13,13 +13,23 @@ _EXPORTS = {
     "ToolkitError": "errors", "InputError": "errors", "SolveError": "errors",
     "Scenario": "scenario", "Robot": "scenario", "Circle": "scenario", "MovingObstacle": "scenario",
     "ScenarioError": "scenario", "load_scenario": "scenario", "scenario_from_dict": "scenario",
-    "save_scenario": "scenario", "certify": "geometry", "path_length": "geometry",
+    "scenario_to_dict": "scenario", "save_scenario": "scenario",
+    "bundled_path": "bundled", "bundled_names": "bundled", "resolve_scenario": "bundled",
+    "certify": "geometry", "Certificate": "geometry", "path_length": "geometry",
+    "discrete_curvature": "geometry", "spline_paths": "paths",
     "plan": "planning", "PathCost": "planning", "PlanResult": "planning",
-    "minimize": "optimizers", "ALGORITHMS": "optimizers",
-    "study": "study", "write_study_csv": "study", "random_scenario": "generate",
-    "exact_shortest_path": "exact", "refine": "refine",
+    "minimize": "optimizers", "ALGORITHMS": "optimizers", "get_optimizer": "optimizers",
+    "study": "study", "write_study_csv": "study", "STUDY_COLUMNS": "study", "OPTIMAL_CLASS_TOL": "study",
+    "random_scenario": "generate",
+    "exact_shortest_path": "exact", "ExactPath": "exact", "Arc": "exact", "Segment": "exact",
+    "UnreachableError": "exact", "refine": "refine",
+    "smooth_path": "timing", "toppra_time_law": "timing", "TimingError": "timing",
+    "fit_reference": "reference", "NotMonotoneError": "reference",
     "make_profile": "profile", "check_profile": "profile", "write_profile_csv": "profile",
-    "read_profile_csv": "profile", "WheelProfile": "profile", "run_avoidance": "dynamic", "plot_avoidance": "plot_dynamic",
+    "read_profile_csv": "profile", "WheelProfile": "profile",
+    "run_avoidance": "dynamic", "nominal_trajectory": "dynamic", "random_encounter": "dynamic",
+    "draw_scenario": "plot", "plot_paths": "plot", "plot_convergence": "plot", "plot_wheel_profile": "plot",
+    "plot_avoidance": "plot_dynamic", "plot_snapshots": "plot_dynamic",
 }
 
 
@@ -27,6 +37,11 @@ def __getattr__(name: str):
     if name in _EXPORTS:
         return getattr(import_module(f"{__name__}.{_EXPORTS[name]}"), name)
     raise AttributeError(f"module 'toolkit' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    """The lazy exports too, so that ``dir(toolkit)`` and tab completion see them."""
+    return sorted(set(globals()) | set(_EXPORTS))
 
 
 __all__ = sorted(_EXPORTS)

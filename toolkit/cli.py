@@ -193,7 +193,8 @@ def cmd_profile(args) -> int:
         prof, check, info = make_profile(path, scen, args.method, form="parametric")
     write_profile_csv(prof, args.csv)
     if args.plot:
-        plot_wheel_profile(prof, title=f"{scen.name}: {args.method} wheel profile", path=args.plot)
+        plot_wheel_profile(prof, robot=scen.robot, title=f"{scen.name}: {args.method} wheel profile, "
+                           f"{prof.duration_s:.1f} s", path=args.plot)
     print(f"{scen.name}: {args.method}: {len(prof)} rows at Ts = {scen.robot.sample_time_s:g} s, duration "
           f"{prof.duration_s:.2f} s, peak wheel speed {check.max_wheel_speed_mps:.3f} m/s "
           f"(limit {check.wheel_speed_limit_mps:g}), peak wheel accel {check.max_wheel_accel_mps2:.3f} m/s^2 "

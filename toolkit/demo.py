@@ -67,7 +67,9 @@ def run_demo(out_dir: Path) -> int:
         paths[f"refined ({best.algorithm}) {best.refined.length_m:.3f} m"] = best.refined.path_m
     paths[f"exact {exact.length_m:.3f} m"] = exact.path_m
     plot_paths(scen, paths, title=f"{scen.name}: metaheuristics, refined, exact", path=out_dir / "paths.png")
-    plot_convergence({a: r.optimizer.history for a, r in results.items()}, path=out_dir / "convergence.png")
+    # the feasible length by iteration: its last value is the length_m each plan reports
+    plot_convergence({f"{a} ({r.length_m:.3f} m)": r.feasible_history_m for a, r in results.items()},
+                          reference_m=exact.length_m, path=out_dir / "convergence.png")
 
     # wheel profiles of the best refined path: the three methods side by side
     from .plot import plot_wheel_profile
@@ -86,7 +88,8 @@ def run_demo(out_dir: Path) -> int:
             problems.append("fitted curve cuts an obstacle (erratum 9)")
         if method == "toppra":
             write_profile_csv(prof, out_dir / "profile_toppra.csv")
-            plot_wheel_profile(prof, title=f"{scen.name}: toppra wheel profile", path=out_dir / "wheels_toppra.png")
+            plot_wheel_profile(prof, robot=scen.robot, title=f"{scen.name}: toppra wheel profile, "
+                               f"{prof.duration_s:.1f} s", path=out_dir / "wheels_toppra.png")
             all_valid &= not problems
         prof_rows.append([method + (" (" + info["form"] + ")" if method == "polyfit" else ""),
                           f"{prof.duration_s:.2f}", f"{check.max_wheel_speed_mps:.3f}",
