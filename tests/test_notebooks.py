@@ -1,9 +1,18 @@
-"""Execute every notebook in notebooks/ with small settings (PATH_TOOLKIT_SMALL=1)."""
+"""Execute every notebook in notebooks/ with small settings (PATH_TOOLKIT_SMALL=1), and its checks."""
+import os
 from pathlib import Path
 
 import pytest
 
-NOTEBOOKS = sorted((Path(__file__).resolve().parent.parent / "notebooks").glob("*.ipynb"))
+ROOT = Path(__file__).resolve().parent.parent
+NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
+MARKER = "NOTEBOOK CHECKS PASSED"
+# not converted yet: no checks in the last cell, and it looks for data/ up from its own folder
+NOT_CONVERTED = {"04_dynamic_avoidance.ipynb"}
+
+
+def _stream_text(cell) -> str:
+    return "".join(o.get("text", "") for o in cell.get("outputs", []) if o.get("output_type") == "stream")
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
@@ -13,10 +22,16 @@ def test_notebook_runs(path, tmp_path, monkeypatch):
 
     monkeypatch.setenv("PATH_TOOLKIT_SMALL", "1")
     monkeypatch.setenv("MPLBACKEND", "Agg")
+    # this checkout's toolkit, whatever is installed; the notebooks find their data through it
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
     nb = nbformat.read(path, as_version=4)
-    # run in a scratch folder so exports land there, with the repo importable
-    NotebookClient(nb, timeout=300, kernel_name="python3",
-                   resources={"metadata": {"path": str(path.parent)}}).execute()
-    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
-              if o.get("output_type") == "error"]
-    assert not errors
+    # run in a scratch folder: what a notebook writes lands there, not in the repository
+    cwd = path.parent if path.name in NOT_CONVERTED else tmp_path
+    NotebookClient(nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(cwd)}}).execute()
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    if path.name in NOT_CONVERTED:
+        assert all(c.get("execution_count") for c in code)
+        return
+    # the last cell is the notebook's checks, and all of them ran to the end
+    assert MARKER in _stream_text(code[-1]), "the last cell did not finish its checks"
+    assert all(MARKER not in _stream_text(c) for c in code[:-1])
