@@ -1,6 +1,6 @@
 """Differential-drive kinematics: the model of the paper's Eqs 2-4 and Eqs 28-31.
 
-Conventions (DESIGN.md): SI units, pose ``(x, y, theta)`` with ``theta`` counter-clockwise
+Conventions (docs/formats.md): SI units, pose ``(x, y, theta)`` with ``theta`` counter-clockwise
 from +x, ``V_R`` / ``V_L`` the right / left wheel rim speeds (m/s), ``W_R`` / ``W_L`` the
 wheel angular rates (rad/s), ``D`` the wheel base (m, distance between the wheels) and
 ``r`` the wheel radius (m).

@@ -1,7 +1,7 @@
 """Wheel profiles: the sampled trajectory a robot executes, its check and its CSV.
 
 A :class:`WheelProfile` holds one row per sample time ``Ts`` (the robot's
-``sample_time_s``) with the DESIGN.md columns
+``sample_time_s``) with the columns of docs/formats.md
 ``t_s,x_m,y_m,theta_rad,v_mps,omega_radps,v_right_mps,v_left_mps,w_right_radps,w_left_radps``.
 
 Row semantics: row ``k`` is the pose at ``t_k = k Ts`` and the wheel speeds commanded over
@@ -62,7 +62,7 @@ __all__ = [
     "METHODS",
 ]
 
-#: The CSV columns (DESIGN.md), in order.
+#: The CSV columns (docs/formats.md), in order.
 PROFILE_COLUMNS = ("t_s", "x_m", "y_m", "theta_rad", "v_mps", "omega_radps",
                    "v_right_mps", "v_left_mps", "w_right_radps", "w_left_radps")
 
@@ -550,7 +550,7 @@ def make_profile(path_m, scenario: Scenario, method: str = "toppra", **opts):
 
 
 def write_profile_csv(profile: WheelProfile, path) -> None:
-    """Write the profile CSV (DESIGN.md header) atomically; see :func:`toolkit.export.write_profile_csv`."""
+    """Write the profile CSV (docs/formats.md header) atomically; see :func:`toolkit.export.write_profile_csv`."""
     from .export import write_profile_csv as _w
 
     _w(profile, path)

@@ -2,7 +2,7 @@
 
 Everything inside is SI (m, s, rad), as ROS REP 103. A scenario file may declare
 ``"units": "cm"``; every length and speed in that file is then converted on load.
-The JSON contract is fixed in ``DESIGN.md`` (section "Scenario file").
+The file format is documented in ``docs/formats.md`` and ``docs/scenario.schema.json``.
 """
 from __future__ import annotations
 
