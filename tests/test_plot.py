@@ -1,0 +1,71 @@
+"""Figures people read without the code: labels, units, limits, the feasible length; no backend chosen."""
+import numpy as np
+import pytest
+
+matplotlib = pytest.importorskip("matplotlib")
+from matplotlib.figure import Figure  # noqa: E402
+
+from toolkit import (Robot, WheelProfile, bundled_path, load_scenario, plan, plot_convergence,  # noqa: E402
+                     plot_paths, plot_wheel_profile)
+
+
+@pytest.fixture(autouse=True)
+def no_backend_choice(monkeypatch):
+    def refuse(*a, **k):
+        raise AssertionError("the library must not choose a matplotlib backend")
+
+    monkeypatch.setattr(matplotlib, "use", refuse)
+
+
+def _profile(v_right, v_left, ts=0.2, r=0.075):
+    n = len(v_right)
+    z = np.zeros(n)
+    vr, vl = np.asarray(v_right, float), np.asarray(v_left, float)
+    return WheelProfile(t_s=np.arange(n) * ts, x_m=z, y_m=z, theta_rad=z, v_mps=(vr + vl) / 2,
+                        omega_radps=(vr - vl) / 0.39, v_right_mps=vr, v_left_mps=vl,
+                        w_right_radps=vr / r, w_left_radps=vl / r)
+
+
+def test_wheel_plot_draws_the_limits_with_units():
+    robot = Robot()
+    prof = _profile([0.1, 0.3, 0.5, 0.5, 0.2, 0.0], [0.1, 0.3, 0.4, 0.5, 0.3, 0.0])
+    axes = plot_wheel_profile(prof, robot=robot, axes=Figure().subplots(3, 1))
+    limits = {0: robot.max_wheel_speed_mps, 1: robot.max_wheel_speed_mps / robot.wheel_radius_m,
+              2: robot.max_wheel_accel_mps2}
+    for i, ax in enumerate(axes):
+        assert "(" in ax.get_ylabel() and ")" in ax.get_ylabel()  # a unit
+        levels = sorted({round(float(y), 9) for ln in ax.get_lines() for y in np.unique(ln.get_ydata())
+                         if len(np.unique(ln.get_ydata())) == 1})
+        assert levels == [round(-limits[i], 9), round(limits[i], 9)], (i, levels)
+        labels = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert any(t.startswith("limit") for t in labels) and any("right" in t for t in labels)
+    assert axes[-1].get_xlabel() == "t (s)"
+    # the acceleration panel shows the step changes over Ts, the first from rest: 0.1 / 0.2 = 0.5 m/s^2
+    right = next(ln for ln in axes[2].get_lines() if ln.get_label() == "right")
+    assert np.allclose(right.get_ydata(), [0.5, 1.0, 1.0, 0.0, -1.5, -1.0])
+
+
+def test_convergence_plot_shows_the_reported_feasible_length():
+    scen = load_scenario(bundled_path("paper_experiment1"))
+    res = plan(scen, "pso", seed=0, pop_size=20, max_iter=30)
+    ax = plot_convergence({"pso": res.feasible_history_m}, ax=Figure().subplots(), reference_m=6.2625)
+    (curve,) = [ln for ln in ax.get_lines() if ln.get_label() == "pso"]
+    y = np.asarray(curve.get_ydata(), float)
+    assert np.isnan(y[~np.isfinite(res.feasible_history_m)]).all()  # no path yet: nothing drawn
+    if res.valid:
+        assert y[-1] == pytest.approx(res.length_m)
+    assert "length" in ax.get_ylabel() and "(m)" in ax.get_ylabel()
+    assert any("exact" in t.get_text() and "6.263" in t.get_text() for t in ax.get_legend().get_texts())
+
+
+def test_map_legend_has_the_clearance_ring_and_every_path(tmp_path):
+    scen = load_scenario(bundled_path("paper_experiment2"))
+    path = np.array([scen.start_m, scen.goal_m])
+    ax = plot_paths(scen, {"straight": path}, ax=Figure().subplots())
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert f"clearance {scen.clearance_m:.2f} m" in labels
+    assert {"obstacle", "start", "goal", "straight", "moving obstacle at t = 0"} <= set(labels)
+    assert ax.get_xlabel() == "x (m)" and ax.get_ylabel() == "y (m)"
+    out = tmp_path / "map.png"
+    plot_paths(scen, {"straight": path}, path=out)  # saved without pyplot's figure manager
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
