@@ -176,7 +176,7 @@ def plot_wheel_profile(profile, *, robot=None, title: str = "", path=None, axes=
     axes[-1].set_xlabel("t (s)")
     for ax in axes:
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="upper right")
+        ax.legend(fontsize=7, loc="best")
     if title:
         axes[0].set_title(title)
     if path is not None and fig is not None:
