@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from toolkit.errors import InputError
 from toolkit.optimizers import ALGORITHMS, get_optimizer, minimize
 from toolkit.optimizers._common import (LogisticMap, gaussian_mutation, roulette,
                                         selection_probabilities)
@@ -205,11 +206,13 @@ def test_callback_can_stop(alg):
 @pytest.mark.parametrize("alg", ALGS)
 def test_zero_iterations_and_bad_input(alg):
     f, bounds, _ = SPHERE
-    res = run(alg, f, bounds, seed=0, max_iter=0)
-    assert res.nit == 0 and res.evaluations == 50 and len(res.history) == 1
-    with pytest.raises(ValueError):
+    res = run(alg, f, bounds, seed=0, max_iter=1)
+    assert res.nit == 1 and res.evaluations == 50 + EVALS_PER_ITER[alg] and len(res.history) == 2
+    with pytest.raises(InputError, match="max_iter"):
+        run(alg, f, bounds, seed=0, max_iter=0)
+    with pytest.raises(InputError, match="bounds"):
         run(alg, f, [(1.0, 0.0)])
-    with pytest.raises(ValueError):
+    with pytest.raises(InputError, match="pop_size"):
         run(alg, f, bounds, pop_size=1)
 
 
@@ -341,3 +344,77 @@ def test_gaussian_mutation_gene_count():
     x = np.zeros((200, 10))
     m = gaussian_mutation(np.random.default_rng(0), x, np.ones(10), 0.25)
     assert np.all(np.count_nonzero(m, axis=1) == 3)  # ceil(0.25 * 10)
+
+
+# ----------------------------------------------------------------------------- scipy compatibility
+def test_result_is_a_scipy_optimize_result_with_the_old_names():
+    from scipy.optimize import OptimizeResult
+
+    f, bounds, _ = SPHERE
+    res = minimize(f, bounds, method="pso", seed=0, max_iter=30)
+    assert isinstance(res, OptimizeResult)
+    assert res.fun == res.cost == res["fun"] == float(f(res.x[None])[0])
+    assert res.nfev == res.evaluations == 50 * 31
+    assert res.nit == 30 and res.success and res.status == 0
+    assert res.message == "maximum number of iterations reached"
+    budget = minimize(f, bounds, method="pso", seed=0, max_evaluations=120)
+    assert budget.status == 1 and budget.success and budget.nfev == 120
+
+
+def test_bounds_object_and_args_give_the_same_run():
+    from scipy.optimize import Bounds
+
+    lo, hi = np.full(3, -5.0), np.full(3, 10.0)
+    shifted = lambda X, c, scale: scale * np.sum((X - c) ** 2, axis=1)  # noqa: E731
+    a = minimize(shifted, Bounds(lo, hi), method="ga", seed=3, max_iter=20, args=(2.0, 1.0))
+    b = minimize(lambda X: np.sum((X - 2.0) ** 2, axis=1), list(zip(lo, hi)), method="ga", seed=3, max_iter=20)
+    assert np.array_equal(a.x, b.x) and a.fun == b.fun
+    assert np.all(np.abs(a.x - 2.0) < 0.5)  # the extra arguments reached the cost
+    scalar = minimize(shifted, Bounds(-5.0, [10.0, 10.0, 10.0]), method="ga", seed=3, max_iter=20, args=(2.0, 1.0))
+    assert np.array_equal(scalar.x, a.x)
+
+
+@pytest.mark.parametrize("stop", ["true", "stopiteration"])
+def test_scipy_callback_form(stop):
+    f, bounds, _ = SPHERE
+    seen = []
+
+    def callback(intermediate_result):
+        seen.append((intermediate_result.nit, intermediate_result.fun, intermediate_result.x.copy()))
+        if intermediate_result.nit >= 4:
+            if stop == "true":
+                return True
+            raise StopIteration
+
+    res = minimize(f, bounds, method="mcpso", seed=0, callback=callback)
+    assert [s[0] for s in seen] == [0, 1, 2, 3, 4]
+    assert res.nit == 4 and res.status == 99 and not res.success
+    assert seen[-1][1] == res.fun and np.array_equal(seen[-1][2], res.x)
+    assert [s[1] for s in seen] == list(res.history)
+
+
+def test_old_callback_form_still_gets_three_arguments():
+    f, bounds, _ = SPHERE
+    got = []
+    minimize(f, bounds, method="fa", seed=0, max_iter=3, callback=lambda it, x, c: got.append((it, x.shape, c)))
+    assert [g[0] for g in got] == [0, 1, 2, 3] and got[0][1] == (8,)
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    (dict(method="sa"), "method"), (dict(pop_size=1), "pop_size"), (dict(pop_size=10.0), "pop_size"),
+    (dict(max_iter=0), "max_iter"), (dict(seed=-1), "seed"), (dict(seed=1.5), "seed"),
+    (dict(bounds=[(0.0, np.inf)]), "bounds"), (dict(bounds=[(1.0, 1.0)]), "bounds"),
+    (dict(max_evaluations=0), "max_evaluations"), (dict(w_maxx=0.9, method="pso"), "w_maxx"),
+])
+def test_minimize_validates_its_arguments(kwargs, field):
+    f, bounds, _ = SPHERE
+    kw = {"bounds": bounds, **kwargs}
+    with pytest.raises(InputError, match=field):
+        minimize(f, kw.pop("bounds"), **kw)
+
+
+def test_seed_may_be_a_generator():
+    f, bounds, _ = SPHERE
+    a = minimize(f, bounds, method="pso", seed=np.random.default_rng(7), max_iter=5)
+    b = minimize(f, bounds, method="pso", seed=np.random.default_rng(7), max_iter=5)
+    assert np.array_equal(a.x, b.x)
