@@ -7,6 +7,7 @@ Heavy packages (casadi, toppra, cvxpy) are imported by the commands that use the
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from pathlib import Path
 
@@ -53,6 +54,25 @@ def _seed(text: str) -> int:
     return v
 
 
+def _keyword_settings(func, **given) -> dict:
+    """Every keyword setting ``func`` will run with: its defaults, updated by ``given``."""
+    from .provenance import keyword_defaults
+
+    return keyword_defaults(func, ("nominal",), **given)
+
+
+def _with_provenance(data: dict, scen, options: dict) -> dict:
+    """``data`` with the provenance fields (toolkit_version, scenario_sha256, options)."""
+    from .provenance import provenance
+
+    return {**data, **provenance(scen, **options)}
+
+
+def _path_source(args) -> str:
+    """Where the driven path came from, for the provenance record."""
+    return f"file {args.from_result}" if args.from_result else "plan hgamcpso seed 0, refined"
+
+
 # ----------------------------------------------------------------------------- commands
 
 
@@ -93,22 +113,24 @@ def cmd_exact(args) -> int:
     from .export import write_json_atomic
 
     scen = _load(args.scenario)
+    settings = _keyword_settings(exact_shortest_path)
     try:
-        ex = exact_shortest_path(scen)
+        ex = exact_shortest_path(scen, **settings)
     except UnreachableError as exc:
         if args.out:
-            write_json_atomic(args.out, {"scenario": scen.name, "length_m": None, "valid": False,
-                                         "reason": str(exc), "path_m": []})
+            write_json_atomic(args.out, _with_provenance({"scenario": scen.name, "length_m": None, "valid": False,
+                                                          "reason": str(exc), "path_m": []}, scen, settings))
         print(f"path-toolkit exact: {exc}", file=sys.stderr)
         return 1
     print(f"{scen.name}: exact shortest path {ex.length_m:.6f} m "
           f"({len(ex.path_m)} points, {ex.wall_time_s * 1e3:.1f} ms)")
     if args.out:
-        write_json_atomic(args.out, {"scenario": scen.name, "length_m": float(ex.length_m), "valid": True,
+        write_json_atomic(args.out, _with_provenance({
+                                     "scenario": scen.name, "length_m": float(ex.length_m), "valid": True,
                                      "min_clearance_m": float(ex.certificate.min_clearance_m)
                                      if ex.certificate.min_clearance_m != float("inf") else None,
                                      "polyline_length_m": float(ex.polyline_length_m),
-                                     "path_m": [[float(x), float(y)] for x, y in ex.path_m]})
+                                     "path_m": [[float(x), float(y)] for x, y in ex.path_m]}, scen, settings))
     return 0
 
 
@@ -207,12 +229,14 @@ def cmd_avoid(args) -> int:
     path = _nominal_path(args, scen, "avoid")
     if path is None:
         return 1
-    run = run_avoidance(scen, path, strategy=args.strategy, cruise_fraction=args.cruise, evade=not args.no_evade)
+    settings = _keyword_settings(run_avoidance, strategy=args.strategy, cruise_fraction=args.cruise,
+                                 evade=not args.no_evade)
+    run = run_avoidance(scen, path, **settings)
     s = run.summary
     if args.csv:
         write_profile_csv(run.profile, args.csv)
     if args.out:
-        write_json_atomic(args.out, s)
+        write_json_atomic(args.out, _with_provenance(s, scen, dict(settings, path=_path_source(args))))
     if args.plot:
         from .plot_dynamic import plot_avoidance
 
@@ -237,22 +261,51 @@ def cmd_avoid(args) -> int:
 
 
 def cmd_study(args) -> int:
-    from .study import study, write_study_csv
+    from .study import StudyInterrupted, WorkerDied, format_summary, study, summarize
 
     scenarios = [_load(p) for p in args.scenarios]
-    names = [s.name for s in scenarios]
-    if len(set(names)) != len(names):
-        raise UsageError("path-toolkit study: two scenarios share a name; give each file a distinct name")
     algorithms = args.algorithms or list(ALGORITHM_NAMES)
-    rows = study(scenarios, algorithms, range(args.seeds), workers=args.workers, pop_size=args.pop,
-                 max_iter=args.iters, n_points=args.points, refine=args.refine, exact=args.exact)
-    write_study_csv(rows, args.out)
+    seeds = range(args.seed_start, args.seed_start + args.seeds)
+    terminated: list[int] = []
+    restore = _sigterm_as_interrupt(terminated)
+    try:
+        rows = study(scenarios, algorithms, seeds, workers=args.workers, pop_size=args.pop, max_iter=args.iters,
+                     n_points=args.points, refine=args.refine, exact=args.exact, out=args.out, resume=args.resume)
+    except StudyInterrupted as exc:
+        how = "terminated (SIGTERM)" if terminated else "interrupted"
+        print(f"path-toolkit study: {how}; {exc.rows_kept} finished rows of {exc.total} kept in {args.out} "
+              f"(run again with --resume to finish)", file=sys.stderr)
+        return 143 if terminated else 130
+    except WorkerDied as exc:
+        print(f"path-toolkit study: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        restore()
     n_valid = sum(bool(r["valid"]) for r in rows)
-    print(f"study: {len(rows)} runs, {n_valid} valid; wrote {args.out}")
+    summary = format_summary(summarize(rows))
+    print(summary, file=sys.stderr if args.out == "-" else sys.stdout)
+    print(f"study: {len(rows)} runs, {n_valid} valid; wrote {args.out}", file=sys.stderr if args.out == "-" else
+          sys.stdout)
     if n_valid < len(rows):
         print(f"path-toolkit study: {len(rows) - n_valid} runs found no collision-free path", file=sys.stderr)
         return 1
     return 0
+
+
+def _sigterm_as_interrupt(received: list[int]):
+    """Make SIGTERM stop the command like Ctrl-C (finished work kept); returns the undo."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+
+    def handler(signum, frame):
+        received.append(signum)
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    return lambda: signal.signal(signal.SIGTERM, previous)
 
 
 def cmd_demo(args) -> int:
@@ -318,30 +371,67 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("scenarios", metavar="SCENARIO", nargs="+")
     q.add_argument("--algorithms", nargs="+", choices=ALGORITHM_NAMES, metavar="ALG",
                    help=f"algorithms (default all: {' '.join(ALGORITHM_NAMES)})")
-    q.add_argument("--seeds", type=_positive_int, default=5, help="seeds 0..N-1 per algorithm (default 5)")
-    q.add_argument("--workers", type=_positive_int, default=None, help="processes (default: CPU count)")
+    q.add_argument("--seeds", type=_positive_int, default=5, help="seeds per algorithm (default 5)")
+    q.add_argument("--seed-start", type=_seed, default=0,
+                   help="first seed: the runs use seeds S..S+N-1 (default 0)")
+    q.add_argument("--resume", action="store_true",
+                   help="keep the rows already in --out and run only the missing ones")
+    q.add_argument("--workers", type=_positive_int, default=None,
+                   help="processes (default: CPU count; capped at the CPU count and the number of runs)")
     q.add_argument("--pop", type=_positive_int, default=50)
     q.add_argument("--iters", type=_positive_int, default=100)
     q.add_argument("--points", type=_positive_int, default=4)
     q.add_argument("--refine", action="store_true", help="also refine every path")
     q.add_argument("--exact", action="store_true", help="report the ratio to the exact optimum")
-    q.add_argument("--out", metavar="FILE.csv", required=True)
+    q.add_argument("--out", metavar="FILE.csv", required=True,
+                   help="the CSV, one row per run, written as each run finishes ('-': stdout)")
     q.set_defaults(func=cmd_study)
 
     q = sub.add_parser("demo", help="the whole pipeline on the bundled paper scenario")
     q.add_argument("--out", metavar="DIR", default="out", help="output folder (default ./out)")
     q.set_defaults(func=cmd_demo)
+    _add_verbosity(p, sub)
     return p
+
+
+def _add_verbosity(parser: argparse.ArgumentParser, sub) -> None:
+    """-v / -q on the top-level parser and after every subcommand (the later one wins)."""
+    for q, default in [(parser, 0)] + [(c, argparse.SUPPRESS) for c in sub.choices.values()]:
+        q.add_argument("-v", "--verbose", action="count", default=default,
+                       help="more log output (-v: debug)")
+        q.add_argument("-q", "--quiet", action="count", default=default,
+                       help="less log output (-q: warnings only, -qq: errors only)")
+
+
+class _LogFormat(logging.Formatter):
+    def format(self, record: logging.LogRecord) -> str:
+        text = record.getMessage()
+        return text if record.levelno < logging.WARNING else f"path-toolkit: {record.levelname.lower()}: {text}"
+
+
+def _configure_logging(args) -> logging.Handler:
+    """The toolkit's log (logger ``toolkit``) on stderr at the level -v / -q ask for (default INFO)."""
+    level = {1: logging.DEBUG, 0: logging.INFO, -1: logging.WARNING}.get(
+        max(-2, min(1, getattr(args, "verbose", 0) - getattr(args, "quiet", 0))), logging.ERROR)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(_LogFormat())
+    log = logging.getLogger("toolkit")
+    handler.previous_level = log.level  # restored by main() on the way out
+    log.addHandler(handler)
+    log.setLevel(level)
+    return handler
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = None
+    handler = None
     try:
         args = parser.parse_args(argv)
         if not getattr(args, "command", None):
             parser.print_help()
             return 2
+        handler = _configure_logging(args)
         return int(args.func(args))
     except UsageError as exc:
         print(str(exc), file=sys.stderr)
@@ -356,6 +446,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("path-toolkit: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if handler is not None:
+            logging.getLogger("toolkit").removeHandler(handler)
+            logging.getLogger("toolkit").setLevel(handler.previous_level)
 
 
 if __name__ == "__main__":

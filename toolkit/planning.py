@@ -329,6 +329,7 @@ class PlanResult:
     feasible_history_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
     refined: object | None = None
     options: dict = field(default_factory=dict)
+    run_options: dict = field(default_factory=dict)  # max_evaluations, refine_options: for provenance
 
     @property
     def valid(self) -> bool:
@@ -347,8 +348,30 @@ class PlanResult:
             return self.refined.path_m
         return self.path_m
 
+    def provenance_options(self) -> dict:
+        """Every option that shaped this result: the optimizer's budget and seed, the
+        path model (formulation, beta, init, control points, samples), every setting
+        of the algorithm (defaults included) and, when refined, every refine setting."""
+        from .optimizers import algorithm_settings
+        from .provenance import keyword_defaults
+
+        path_keys = ("n_points", "n_samples", "formulation", "beta", "init")
+        out = {"algorithm": self.algorithm, "seed": self.seed, "pop_size": self.pop_size,
+               "max_iter": self.max_iter, "max_evaluations": self.run_options.get("max_evaluations"),
+               **{k: self.options.get(k) for k in path_keys},
+               "algorithm_settings": algorithm_settings(
+                   self.algorithm, **{k: v for k, v in self.options.items() if k not in path_keys}),
+               "refine": self.refined is not None}
+        if self.refined is not None:
+            from .refine import refine
+
+            out["refine_settings"] = keyword_defaults(refine, **self.run_options.get("refine_options", {}))
+        return out
+
     def to_dict(self) -> dict:
-        """The plan-result JSON of DESIGN.md."""
+        """The plan-result JSON of DESIGN.md, with its provenance (:mod:`toolkit.provenance`)."""
+        from .provenance import provenance
+
         o = self.optimizer
         out = {
             "scenario": self.scenario.name, "algorithm": self.algorithm, "seed": self.seed,
@@ -364,6 +387,7 @@ class PlanResult:
         }
         if not self.valid:
             out["reason"] = self.certificate.reason
+        out.update(provenance(self.scenario, **self.provenance_options()))
         if self.refined is not None:
             r = self.refined
             out["refined"] = {
@@ -450,4 +474,5 @@ def plan(scenario: Scenario, algorithm: str = "hgamcpso", *, seed: int | None = 
         feasible_history_m=np.asarray(archive.history), refined=refined,
         options={"n_points": n_points, "n_samples": n_samples, "formulation": formulation, "beta": cost.beta,
                  "init": init, **algorithm_options},
+        run_options={"max_evaluations": max_evaluations, "refine_options": dict(refine_options or {})},
     )

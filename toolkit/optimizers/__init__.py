@@ -6,7 +6,6 @@ result is a :class:`scipy.optimize.OptimizeResult` (see :mod:`.result`).
 """
 from __future__ import annotations
 
-import inspect
 from importlib import import_module
 
 from ..errors import InputError
@@ -51,9 +50,9 @@ def algorithm_settings(method: str, **overrides) -> dict:
 
     Raises :class:`InputError` naming an override the algorithm does not take.
     """
-    params = inspect.signature(get_optimizer(method)).parameters
-    settings = {k: p.default for k, p in params.items() if k not in SHARED_PARAMETERS
-                and p.kind is inspect.Parameter.KEYWORD_ONLY}
+    from ..provenance import keyword_defaults
+
+    settings = keyword_defaults(get_optimizer(method), SHARED_PARAMETERS)
     for k in overrides:
         if k not in settings:
             raise InputError(f"{k}: not a setting of {method.lower()} (settings: {', '.join(settings)})")
