@@ -349,3 +349,26 @@ def test_rows_record_scenario_hash_and_version(scenarios):
     assert [r["scenario_sha256"] for r in rows] == [scenario_sha256(s) for s in scenarios]
     assert rows[0]["scenario_sha256"] != rows[1]["scenario_sha256"]
     assert {r["toolkit_version"] for r in rows} == {__version__}
+
+
+def test_progress_is_a_bar_with_rate_and_eta_on_a_terminal(monkeypatch, scenarios):
+    import io
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    term = Terminal()
+    monkeypatch.setattr(sys, "stderr", term)
+    study(scenarios[:1], ["pso"], [0, 1, 2], executor=ThreadPoolExecutor(1), progress=True, **SMALL)
+    text = term.getvalue()
+    assert "3/3" in text and "run/s" in text and "<" in text  # tqdm's count, rate and ETA (elapsed<left)
+
+
+def test_csv_to_stdout_streams_the_rows(capsys):
+    assert main(["study", "data/sparse_3.json", "--algorithms", "pso", "--seeds", "2", "--workers", "1", "--pop",
+                 "12", "--iters", "10", "--out", "-", "-q"]) == 0
+    cap = capsys.readouterr()
+    lines = cap.out.splitlines()
+    assert lines[0].split(",") == STUDY_COLUMNS and len(lines) == 3
+    assert "median length_m" in cap.err  # the summary goes to stderr when the CSV is on stdout

@@ -284,8 +284,8 @@ def _check_run_args(executor, workers, progress, out, resume) -> None:
     if out is not None and str(out) == "":
         raise InputError("out: empty path")
     _check_flags(resume=resume)
-    if resume and out is None:
-        raise InputError("resume: needs out= (the CSV to resume)")
+    if resume and (out is None or str(out) == "-"):
+        raise InputError("resume: needs out= a CSV file to resume (not stdout)")
 
 
 def study_tasks(scenarios: Sequence[Scenario], algorithms: Iterable[str], seeds: Iterable[int], *,
@@ -468,6 +468,8 @@ class _CsvSink:
         self.lines: list[dict] = []  # every row in the file, as strings
         if resume and not self.stdout and Path(out).exists():
             self.lines = _read_rows(Path(out))
+        elif not resume and os.path.isfile(out) and os.path.getsize(out) > 0:
+            logger.warning("study: %s exists: overwriting it (resume keeps its rows)", out)
         if self.stdout:
             self.fh, self.own = sys.stdout, False
         else:
