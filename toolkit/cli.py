@@ -271,10 +271,11 @@ def cmd_study(args) -> int:
     try:
         rows = study(scenarios, algorithms, seeds, workers=args.workers, pop_size=args.pop, max_iter=args.iters,
                      n_points=args.points, refine=args.refine, exact=args.exact, out=args.out, resume=args.resume)
-    except StudyInterrupted as exc:
+    except KeyboardInterrupt as exc:  # a StudyInterrupted once the runs have started
         how = "terminated (SIGTERM)" if terminated else "interrupted"
-        print(f"path-toolkit study: {how}; {exc.rows_kept} finished rows of {exc.total} kept in {args.out} "
-              f"(run again with --resume to finish)", file=sys.stderr)
+        kept = (f"{exc.rows_kept} finished rows of {exc.total} kept in {args.out} (run again with --resume to "
+                f"finish)") if isinstance(exc, StudyInterrupted) else "before the first run"
+        print(f"path-toolkit study: {how}; {kept}", file=sys.stderr)
         return 143 if terminated else 130
     except WorkerDied as exc:
         print(f"path-toolkit study: {exc}", file=sys.stderr)
@@ -282,10 +283,9 @@ def cmd_study(args) -> int:
     finally:
         restore()
     n_valid = sum(bool(r["valid"]) for r in rows)
-    summary = format_summary(summarize(rows))
-    print(summary, file=sys.stderr if args.out == "-" else sys.stdout)
-    print(f"study: {len(rows)} runs, {n_valid} valid; wrote {args.out}", file=sys.stderr if args.out == "-" else
-          sys.stdout)
+    report = sys.stderr if args.out == "-" else sys.stdout  # stdout may be the CSV itself
+    print(format_summary(summarize(rows)), file=report)
+    print(f"study: {len(rows)} runs, {n_valid} valid; wrote {args.out}", file=report)
     if n_valid < len(rows):
         print(f"path-toolkit study: {len(rows) - n_valid} runs found no collision-free path", file=sys.stderr)
         return 1
@@ -395,7 +395,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _add_verbosity(parser: argparse.ArgumentParser, sub) -> None:
-    """-v / -q on the top-level parser and after every subcommand (the later one wins)."""
+    """-v / -q on the top-level parser and after every subcommand (given after it, they replace the ones before)."""
     for q, default in [(parser, 0)] + [(c, argparse.SUPPRESS) for c in sub.choices.values()]:
         q.add_argument("-v", "--verbose", action="count", default=default,
                        help="more log output (-v: debug)")

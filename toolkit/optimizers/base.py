@@ -3,12 +3,15 @@
 Every algorithm is a function::
 
     minimize_xxx(cost, bounds, *, pop_size=50, max_iter=100, seed=None,
-                 callback=None, max_evaluations=None, **options) -> OptimizeResult
+                 callback=None, max_evaluations=None, init=None, **options) -> OptimizeResult
 
 ``cost`` takes a whole population, an array of shape (P, d), and returns (P,)
 costs: algorithms never call it per particle. ``bounds`` is a sequence of d
-(low, high) pairs or a :class:`scipy.optimize.Bounds`. Runs are repeatable: the same seed gives the same result, bit
-for bit (all randomness comes from one ``numpy.random.Generator``).
+(low, high) pairs or a :class:`scipy.optimize.Bounds`. pop_size >= 2 and
+max_iter >= 1 are integers. Runs are repeatable: the same seed gives the same
+result, bit for bit (all randomness comes from one ``numpy.random.Generator``).
+:func:`toolkit.optimizers.minimize` adds scipy's ``args=`` and checks every
+argument up front.
 
 ``init`` sets the initial population, as ``scipy.optimize.differential_evolution``
 does: None (uniform in the bounds), an array (pop_size, d), or a callable
