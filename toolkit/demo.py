@@ -29,6 +29,7 @@ def run_demo(out_dir: Path, data_dir: Path) -> int:
     from .export import write_json_atomic
     from .optimizers import ALGORITHMS
     from .planning import plan
+    from .provenance import provenance
     from .plot import plot_convergence, plot_paths
     from .scenario import load_scenario
     from .study import result_row, write_study_csv
@@ -44,7 +45,7 @@ def run_demo(out_dir: Path, data_dir: Path) -> int:
 
     exact = exact_shortest_path(scen)
     write_json_atomic(out_dir / "exact.json", {"scenario": scen.name, "length_m": exact.length_m,
-                                               "path_m": exact.path_m.tolist()})
+                                               "path_m": exact.path_m.tolist(), **provenance(scen)})
     results, rows, all_valid = {}, [], True
     for alg in ALGORITHMS:
         r = plan(scen, alg, seed=0, pop_size=50, max_iter=100, refine=True)
@@ -109,7 +110,8 @@ def run_demo(out_dir: Path, data_dir: Path) -> int:
             run = run_avoidance(exp2, timed, strategy=strategy)
             s = run.summary
             write_profile_csv(run.profile, out_dir / f"avoid_{strategy}.csv")
-            write_json_atomic(out_dir / f"avoid_{strategy}.json", s)
+            write_json_atomic(out_dir / f"avoid_{strategy}.json",
+                              {**s, **provenance(exp2, strategy=strategy, path="the demo's refined plan")})
             plot_avoidance(run, exp2, path=out_dir / f"avoid_{strategy}.png")
             all_valid &= bool(s["safety_kept"]) and run.check.ok
             av_rows.append([strategy, ", ".join(e["action"] for e in s["events"]) or "-",

@@ -335,6 +335,8 @@ def _worker_init() -> None:
     """Pool initializer: Ctrl-C goes to the whole process group, but only the parent
     acts on it (it stops the workers); the parent's SIGTERM handler is not inherited."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):  # also blocked: a solver's own SIGINT handler
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})  # (IPOPT's) must not cut a run short
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _die_with_parent()
 
