@@ -139,6 +139,11 @@ def test_demo_runs_the_pipeline(tmp_path):
         assert (out / name).stat().st_size > 100, name
     assert "exact optimum" in r.stdout and "hgamcpso" in r.stdout
     assert (out / "profile_toppra.csv").read_text().splitlines()[0] == PROFILE_HEADER
+    import json
+
+    records = [json.loads((out / f).read_text()) for f in ("exact.json", "plan_hgamcpso.json", "avoid_auto.json")]
+    assert len({d["scenario_sha256"] for d in records[:2]}) == 1 and all("toolkit_version" in d for d in records)
+    assert records[2]["options"]["strategy"] == "auto"
 
 
 def test_avoid_experiment2_and_head_on_breach(tmp_path, write_json):

@@ -372,3 +372,37 @@ def test_csv_to_stdout_streams_the_rows(capsys):
     lines = cap.out.splitlines()
     assert lines[0].split(",") == STUDY_COLUMNS and len(lines) == 3
     assert "median length_m" in cap.err  # the summary goes to stderr when the CSV is on stdout
+
+
+WATCHDOG_ONLY = """
+import multiprocessing as mp, os, sys, time
+sys.path.insert(0, {root!r})
+import toolkit.study as st
+
+def child():
+    sys.platform = "darwin"  # no prctl: only the watchdog thread can notice the parent's death
+    st._worker_init()
+    time.sleep(60)
+
+if __name__ == "__main__":
+    p = mp.get_context("fork").Process(target=child)
+    p.start()
+    time.sleep(0.5)
+    print(p.pid, flush=True)
+    os._exit(0)  # die without reaping or killing the child
+"""
+
+
+@linux_only
+def test_watchdog_alone_ends_a_worker_whose_parent_died(tmp_path):
+    script = tmp_path / "orphan.py"
+    script.write_text(WATCHDOG_ONLY.format(root=str(ROOT)))
+    pid_file = tmp_path / "pid.txt"
+    with open(pid_file, "w") as fh:  # not a pipe: run() would wait for the orphan to close it
+        subprocess.run([sys.executable, str(script)], stdout=fh, stderr=subprocess.DEVNULL, timeout=60)
+    child = int(pid_file.read_text().split()[0])
+    assert _alive([child])  # the parent is gone, the child not yet
+    deadline = time.monotonic() + 5.0
+    while _alive([child]) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _alive([child]) == []
