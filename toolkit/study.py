@@ -617,9 +617,22 @@ def study(scenarios: Sequence[Scenario], algorithms: Iterable[str], seeds: Itera
     _check_run_args(executor, workers, progress, out, resume)
     _check_flags(exact=exact)
     tasks = study_tasks(scenarios, algorithms, seeds, refine=refine, **plan_options)
-    if exact:
-        tasks = _with_exact_lengths(tasks)
-    sink = _CsvSink(out, resume) if out is not None else None
+    sink = _CsvSink(out, resume) if out is not None else None  # an unwritable path fails before any work
+    try:
+        if exact:
+            tasks = _with_exact_lengths(tasks)
+        rows = _rows_in_file(tasks, sink)
+        _run_missing(tasks, rows, executor, workers, progress, sink)
+    finally:
+        if sink is not None:
+            sink.close()
+    if sink is not None:
+        sink.finish([t.key() for t in tasks])
+    return rows  # type: ignore[return-value]
+
+
+def _rows_in_file(tasks: list[StudyTask], sink: "_CsvSink | None") -> list[dict | None]:
+    """Per task, its row already in the CSV (parsed), else None."""
     rows: list[dict | None] = [None] * len(tasks)
     if sink is not None:
         index = {t.key(): i for i, t in enumerate(tasks)}
@@ -627,6 +640,11 @@ def study(scenarios: Sequence[Scenario], algorithms: Iterable[str], seeds: Itera
             i = index.get(_row_key(line))
             if i is not None and rows[i] is None:
                 rows[i] = _parse(line)
+    return rows
+
+
+def _run_missing(tasks, rows: list, executor, workers, progress, sink) -> None:
+    """Run the tasks whose row is None, filling ``rows`` and streaming each to ``sink``."""
     pending = [i for i, r in enumerate(rows) if r is None]
     bar = _Progress(len(pending), progress, already=len(tasks) - len(pending))
 
@@ -638,27 +656,14 @@ def study(scenarios: Sequence[Scenario], algorithms: Iterable[str], seeds: Itera
     try:
         _execute([tasks[i] for i in pending], executor, workers, on_row)
     except KeyboardInterrupt:
-        bar.close()
-        if sink is not None:
-            sink.close()
         kept = len(sink.lines) if sink is not None else sum(r is not None for r in rows)
-        raise StudyInterrupted(kept, len(tasks), out) from None
+        raise StudyInterrupted(kept, len(tasks), sink.out if sink is not None else None) from None
     except WorkerDied as exc:
-        bar.close()
-        if sink is not None:
-            sink.close()
         done = sum(r is not None for r in rows)
-        where = f"; the {done} finished rows are kept in {out} (resume to finish)" if out is not None else ""
+        where = f"; the {done} finished rows are kept in {sink.out} (resume to finish)" if sink is not None else ""
         raise WorkerDied(f"{exc} after {done} of {len(tasks)} runs{where}") from exc.__cause__
-    except BaseException:
+    finally:
         bar.close()
-        if sink is not None:
-            sink.close()
-        raise
-    bar.close()
-    if sink is not None:
-        sink.finish([t.key() for t in tasks])
-    return rows  # type: ignore[return-value]
 
 
 def _with_exact_lengths(tasks: list[StudyTask]) -> list[StudyTask]:
