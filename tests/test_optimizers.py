@@ -418,3 +418,19 @@ def test_seed_may_be_a_generator():
     a = minimize(f, bounds, method="pso", seed=np.random.default_rng(7), max_iter=5)
     b = minimize(f, bounds, method="pso", seed=np.random.default_rng(7), max_iter=5)
     assert np.array_equal(a.x, b.x)
+
+
+def test_readme_signature_gives_the_code_defaults():
+    import ast
+    import inspect
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    m = re.search(r"`minimize\((cost, bounds,.*?)\)`", readme, re.S)
+    assert m, "the README shows minimize's signature"
+    call = ast.parse(f"f({m.group(1).replace('**options', '**o')})").body[0].value
+    documented = {k.arg: ast.literal_eval(k.value) for k in call.keywords if k.arg}
+    params = inspect.signature(minimize).parameters
+    code = {k: p.default for k, p in params.items() if p.default is not inspect.Parameter.empty}
+    assert documented == code
