@@ -489,9 +489,9 @@ def _add_verbosity(parser: argparse.ArgumentParser, sub) -> None:
     """-v / -q on the top-level parser and after every subcommand (given after it, they replace the ones before)."""
     for q, default in [(parser, 0)] + [(c, argparse.SUPPRESS) for c in sub.choices.values()]:
         q.add_argument("-v", "--verbose", action="count", default=default,
-                       help="more log output (-v: debug)")
+                       help="more log output (-v: debug; default: info)")
         q.add_argument("-q", "--quiet", action="count", default=default,
-                       help="less log output (-q: warnings only, -qq: errors only)")
+                       help="less log output (-q: warnings only, -qq: errors only; default: info)")
 
 
 class _LogFormat(logging.Formatter):
