@@ -81,7 +81,8 @@ class Certificate:
 
     ``min_clearance_m``: the smallest (distance to centre - radius - clearance) over
     all static obstacles along the polyline, in m (+inf with no obstacles);
-    negative means a collision. ``reason`` is empty when valid.
+    negative means a collision. Polygons and map cells count with their signed
+    distance - clearance (``closest_obstacle`` stays a circle index). ``reason`` is empty when valid.
     """
 
     valid: bool
@@ -121,4 +122,15 @@ def certify(path: np.ndarray, scenario: Scenario, tol_m: float = CERT_TOL_M) -> 
         reasons.append("path leaves the bounds")
     if min_clear < -tol_m:
         reasons.append(f"path enters obstacle {closest} by {-min_clear:.4g} m")
+    if scenario.polygon_set is not None:  # polygons and map cells (toolkit.polygons)
+        from .polygons import certify_polygons
+
+        poly = certify_polygons(p, scenario.polygon_set, scenario.clearance_m, tol_m=tol_m)
+        if not poly.valid:
+            n_user = len(scenario.polygons)
+            what = f"polygon {poly.closest_polygon}" if poly.closest_polygon < n_user else "an occupied map cell"
+            reasons.append(f"path comes within {poly.min_distance_m:.4g} m of {what} (clearance {scenario.clearance_m:.4g} m)"
+                           if poly.min_distance_m >= 0 else f"path enters {what} by {-poly.min_distance_m:.4g} m")
+        if poly.min_clearance_m < min_clear:
+            min_clear = poly.min_clearance_m
     return Certificate(not reasons, min_clear, closest, in_bounds, "; ".join(reasons))

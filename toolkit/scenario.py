@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError
+from .polygons import Polygon, PolygonSet, point_signed_distance, polygon_from_vertices
 
 __all__ = [
     "ScenarioError",
@@ -122,7 +123,8 @@ class Scenario:
     """A planning problem in SI units.
 
     A path is valid when every point lies inside ``bounds_m`` and at distance
-    >= radius + ``clearance_m`` from every static obstacle centre.
+    >= radius + ``clearance_m`` from every static obstacle centre, and at distance
+    >= ``clearance_m`` from every polygon and every obstacle cell of the map.
     """
 
     name: str
@@ -135,6 +137,18 @@ class Scenario:
     safety_distance_m: float = 0.75
     robot: Robot = field(default_factory=Robot)
     description: str = ""
+    polygons: tuple[Polygon, ...] = ()
+    occupancy_grid: Any = None  # toolkit.maps.OccupancyGrid or None
+
+    @cached_property
+    def polygon_set(self) -> PolygonSet | None:
+        """Edges of the polygons (owners 0..n-1) then of the map (owner n); None if neither."""
+        if not self.polygons and self.occupancy_grid is None:
+            return None
+        out = PolygonSet.from_polygons(self.polygons)
+        if self.occupancy_grid is not None:
+            out = out.concat(self.occupancy_grid.edges)
+        return out
 
     @cached_property
     def centers_m(self) -> np.ndarray:
@@ -163,9 +177,9 @@ class Scenario:
 
 _TOP_KEYS = {
     "name", "units", "description", "bounds", "start", "goal", "clearance", "obstacles",
-    "moving_obstacles", "safety_distance", "robot",
+    "moving_obstacles", "safety_distance", "robot", "polygons", "map",
 }
-_REQUIRED = ("bounds", "start", "goal", "obstacles")
+_REQUIRED = ("start", "goal", "obstacles")  # and "bounds", unless a map gives them
 # robot key -> (field name, is a length/speed that scales with units, default in SI)
 _ROBOT_KEYS = {
     "wheel_radius": ("wheel_radius_m", True),
@@ -251,9 +265,58 @@ def _moving(value: Any, where: str, scale: float) -> MovingObstacle:
     )
 
 
-def scenario_from_dict(data: Any, default_name: str = "scenario") -> Scenario:
-    """Build and validate a :class:`Scenario` from the JSON contract (any units)."""
+def _polygons(value: Any, scale: float) -> tuple[Polygon, ...]:
+    out = []
+    for i, item in enumerate(_list(value, "polygons")):
+        w = f"polygons[{i}]"
+        pd = _object(item, w, {"vertices"}, ("vertices",))
+        out.append(polygon_from_vertices(_list(pd["vertices"], f"{w}.vertices"), w, scale))
+    return tuple(out)
+
+
+def _map(value: Any, base_dir: str | os.PathLike | None):
+    if not isinstance(value, str) or not value:
+        raise ScenarioError("map: expected the path of a ROS map YAML file")
+    from .maps import load_map
+
+    path = Path(value)
+    if not path.is_absolute() and base_dir is not None:
+        path = Path(base_dir) / path
+    return load_map(path)
+
+
+def _bounds_within_map(bounds, grid) -> None:
+    gx0, gx1, gy0, gy1 = grid.bounds_m
+    x0, x1, y0, y1 = bounds
+    tol = 1e-9 * max(gx1 - gx0, gy1 - gy0)
+    if x0 < gx0 - tol or x1 > gx1 + tol or y0 < gy0 - tol or y1 > gy1 + tol:
+        raise ScenarioError(f"bounds: extend beyond the map's extent x [{gx0}, {gx1}], y [{gy0}, {gy1}] m "
+                            "(outside the image is unknown)")
+
+
+def _check_free_of_polygons(scen: Scenario) -> None:
+    obst = scen.polygon_set
+    if obst is None:
+        return
+    ends = np.array([scen.start_m, scen.goal_m])
+    gap = point_signed_distance(ends, obst) - scen.clearance_m  # (2, K)
+    for row, label in enumerate(("start", "goal")):
+        k = int(np.argmin(gap[row]))
+        if gap[row, k] < 0:
+            what = f"polygons[{k}]" if k < len(scen.polygons) else "an occupied or unknown map cell"
+            raise ScenarioError(f"{label}: lies inside {what} inflated by the clearance")
+
+
+def scenario_from_dict(data: Any, default_name: str = "scenario", base_dir: str | os.PathLike | None = None) -> Scenario:
+    """Build and validate a :class:`Scenario` from the JSON contract (any units).
+
+    ``base_dir``: the directory a relative ``map`` path is resolved against (the
+    scenario file's; the working directory when None).
+    """
     d = _object(data, "", _TOP_KEYS, _REQUIRED)
+    grid = _map(d["map"], base_dir) if "map" in d else None
+    if "bounds" not in d and grid is None:
+        raise ScenarioError("bounds: missing required key")
     units = d.get("units", "m")
     if units not in _UNIT_SCALE:
         raise ScenarioError(f"units: expected one of {sorted(_UNIT_SCALE)}, got {json.dumps(units)[:40]}")
@@ -265,7 +328,8 @@ def scenario_from_dict(data: Any, default_name: str = "scenario") -> Scenario:
     if not isinstance(description, str):
         raise ScenarioError("description: expected a string")
 
-    b = _object(d["bounds"], "bounds", {"x", "y"}, ("x", "y"))
+    b = _object(d["bounds"], "bounds", {"x", "y"}, ("x", "y")) if "bounds" in d else {
+        "x": [grid.bounds_m[0] / s, grid.bounds_m[1] / s], "y": [grid.bounds_m[2] / s, grid.bounds_m[3] / s]}
     bx = _list(b["x"], "bounds.x")
     by = _list(b["y"], "bounds.y")
     if len(bx) != 2 or len(by) != 2:
@@ -303,7 +367,10 @@ def scenario_from_dict(data: Any, default_name: str = "scenario") -> Scenario:
         start_m=_point(d["start"], "start", s), goal_m=_point(d["goal"], "goal", s),
         obstacles=tuple(obstacles), clearance_m=clearance, moving_obstacles=moving,
         safety_distance_m=safety, robot=robot, description=description,
+        polygons=_polygons(d.get("polygons", []), s), occupancy_grid=grid,
     )
+    if grid is not None:
+        _bounds_within_map(scen.bounds_m, grid)
     for label in ("start", "goal"):
         p = np.array(getattr(scen, f"{label}_m"))
         if np.any(p < scen.lower_m) or np.any(p > scen.upper_m):
@@ -313,6 +380,7 @@ def scenario_from_dict(data: Any, default_name: str = "scenario") -> Scenario:
             k = int(np.argmin(gap))
             if gap[k] < 0:
                 raise ScenarioError(f"{label}: lies inside obstacles[{k}] inflated by the clearance")
+    _check_free_of_polygons(scen)
     return scen
 
 
@@ -329,7 +397,7 @@ def load_scenario(path: str | os.PathLike) -> Scenario:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise ScenarioError(f"{p}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
-    return scenario_from_dict(data, default_name=p.stem)
+    return scenario_from_dict(data, default_name=p.stem, base_dir=p.parent)
 
 
 def scenario_to_dict(scen: Scenario) -> dict:
@@ -355,6 +423,10 @@ def scenario_to_dict(scen: Scenario) -> dict:
     }
     if scen.description:
         out["description"] = scen.description
+    if scen.polygons:
+        out["polygons"] = [{"vertices": [list(v) for v in poly.vertices_m]} for poly in scen.polygons]
+    if scen.occupancy_grid is not None and scen.occupancy_grid.source:
+        out["map"] = str(Path(scen.occupancy_grid.source).resolve())
     return out
 
 

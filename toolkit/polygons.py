@@ -1,0 +1,605 @@
+"""Polygon obstacles: the type, its validation, exact signed distances, certification.
+
+An obstacle here is a closed region bounded by straight edges: a simple polygon given
+by the user (``"polygons"`` in a scenario), or the occupied cells of a map
+(:mod:`toolkit.maps`). Every region is held as an *edge set*: its boundary edges, each
+tagged with the obstacle (``owner``) it belongs to; the region of an owner is the set of
+points enclosed an odd number of times by its edges (even-odd rule), so a polygon with
+holes, or a whole occupancy grid, is one owner.
+
+Signed distance (m) from a point to an obstacle: the Euclidean distance to its boundary,
+negative inside. From a segment: the minimum over the segment's points, i.e. the exact
+segment-to-region distance when the segment stays outside and minus the deepest
+penetration along it when it enters. The distances are computed here in numpy
+(segment-segment distances, orientation tests, even-odd ray crossings); no geometry
+library decides a certificate. For large edge sets (maps) the candidate edges of each
+segment are picked by a bounding-box tree (shapely's ``STRtree``, the ``maps`` extra);
+the distances themselves are still the exact numpy ones, and the search radius grows
+until the minimum is provably found.
+
+Degenerate case (documented, not a tested guarantee): two user polygons that share an
+edge are two obstacles; with ``clearance = 0`` a path lying exactly on the shared edge
+has distance 0 to both and passes.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = [
+    "Polygon",
+    "PolygonSet",
+    "PolygonCertificate",
+    "polygon_from_vertices",
+    "point_signed_distance",
+    "segment_signed_distance",
+    "certify_polygons",
+    "polygon_penetration",
+    "segments_clear",
+    "segment_segment_distance",
+    "arc_segment_distance",
+]
+
+#: Pairs (segments x edges) above which the bounding-box tree is used.
+DENSE_PAIR_LIMIT = 2_000_000
+#: Absolute tolerance (m) of the deepest-penetration search (only for entering segments).
+DEPTH_TOL_M = 1e-10
+
+
+def _signed_area(v: np.ndarray) -> float:
+    x, y = v[:, 0], v[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def _ring(vertices, where: str) -> np.ndarray:
+    """Vertices as an (n, 2) float array, closing duplicate dropped; cheap checks."""
+    try:
+        v = np.asarray(vertices, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{where}: expected a list of [x, y] numbers") from None
+    if v.ndim != 2 or v.shape[1] != 2:
+        raise InputError(f"{where}: expected a list of [x, y] pairs")
+    if not np.all(np.isfinite(v)):
+        raise InputError(f"{where}: vertices must be finite")
+    if len(v) > 1 and np.array_equal(v[0], v[-1]):
+        v = v[:-1]
+    if len(v) < 3:
+        raise InputError(f"{where}: a polygon needs at least 3 distinct vertices, got {len(v)}")
+    step = np.roll(v, -1, axis=0) - v
+    if np.any(np.all(step == 0.0, axis=1)):
+        k = int(np.flatnonzero(np.all(step == 0.0, axis=1))[0])
+        raise InputError(f"{where}: vertex {k} is repeated (zero-length edge)")
+    scale = float(np.ptp(v, axis=0).max())
+    if abs(_signed_area(v)) <= 1e-12 * scale * scale:
+        raise InputError(f"{where}: degenerate polygon (zero area)")
+    return v
+
+
+def _check_simple(v: np.ndarray, where: str) -> None:
+    """Raise unless the closed ring ``v`` is simple (no edge meets a non-adjacent one)."""
+    n = len(v)
+    a, b = v, np.roll(v, -1, axis=0)
+    # adjacent edges must not fold back onto each other
+    d1, d2 = b - a, np.roll(b - a, -1, axis=0)
+    cross = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    dot = np.sum(d1 * d2, axis=1)
+    fold = (cross == 0.0) & (dot < 0.0)
+    if np.any(fold):
+        raise InputError(f"{where}: self-intersecting (edge folds back at vertex {(int(np.argmax(fold)) + 1) % n})")
+    i, j = np.triu_indices(n, 2)
+    keep = ~((i == 0) & (j == n - 1))
+    i, j = i[keep], j[keep]
+    if len(i) == 0:
+        return
+    d = _segment_segment_distance(a[i], b[i], a[j], b[j])
+    if np.any(d <= 0.0):
+        k = int(np.argmax(d <= 0.0))
+        raise InputError(f"{where}: self-intersecting (edges {int(i[k])} and {int(j[k])} meet)")
+
+
+@dataclass(frozen=True)
+class Polygon:
+    """A polygonal obstacle; ``vertices_m`` (n, 2) in m, stored counter-clockwise.
+
+    ``holes_m``: optional holes (free regions inside), stored clockwise, so the
+    obstacle is on the left of every edge. The constructor checks the vertices
+    (finite, >= 3 distinct, non-zero area) and normalises the orientation; the
+    O(n^2) simplicity test is done by :func:`polygon_from_vertices`, the entry
+    point for user input.
+    """
+
+    vertices_m: tuple[tuple[float, float], ...]
+    holes_m: tuple[tuple[tuple[float, float], ...], ...] = ()
+
+    def __post_init__(self):
+        ext = _ring(self.vertices_m, "vertices_m")
+        ext = ext if _signed_area(ext) > 0 else ext[::-1]
+        holes = []
+        for k, h in enumerate(self.holes_m):
+            hv = _ring(h, f"holes_m[{k}]")
+            holes.append(hv if _signed_area(hv) < 0 else hv[::-1])
+        object.__setattr__(self, "vertices_m", tuple(map(tuple, ext.tolist())))
+        object.__setattr__(self, "holes_m", tuple(tuple(map(tuple, h.tolist())) for h in holes))
+
+    @property
+    def rings(self) -> list[np.ndarray]:
+        """Exterior then holes, each (n, 2), obstacle on the left."""
+        return [np.asarray(self.vertices_m)] + [np.asarray(h) for h in self.holes_m]
+
+    @property
+    def area_m2(self) -> float:
+        return float(sum(_signed_area(r) for r in self.rings))
+
+
+def polygon_from_vertices(vertices, where: str = "polygon", scale: float = 1.0) -> Polygon:
+    """A validated :class:`Polygon` from user input (``[[x, y], ...]`` times ``scale``).
+
+    Raises :class:`InputError` naming ``where`` for a self-intersecting, degenerate
+    or malformed polygon. Either orientation is accepted.
+    """
+    v = _ring(vertices, where) * scale
+    _check_simple(v, where)
+    return Polygon(tuple(map(tuple, v.tolist())))
+
+
+def _convex_corners(ring: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Convex vertices of ``ring`` (obstacle on the left) and their normal cones.
+
+    Returns (points (V, 2), cone start angle (V,), cone sweep (V,) in rad): the
+    outward normals at the corner turn counter-clockwise from the incoming edge's
+    to the outgoing edge's, through the exterior turn angle.
+    """
+    d_in = ring - np.roll(ring, 1, axis=0)
+    d_out = np.roll(ring, -1, axis=0) - ring
+    cross = d_in[:, 0] * d_out[:, 1] - d_in[:, 1] * d_out[:, 0]
+    convex = cross > 0.0
+    start = np.arctan2(-d_in[:, 0], d_in[:, 1])  # right normal (d_y, -d_x) of the incoming edge
+    turn = np.arctan2(cross, np.sum(d_in * d_out, axis=1))
+    return ring[convex], np.mod(start[convex], 2 * math.pi), turn[convex]
+
+
+@dataclass(frozen=True, eq=False)
+class PolygonSet:
+    """Boundary edges of ``n_owners`` obstacles, and their convex corners.
+
+    ``edge_start_m``, ``edge_end_m``: (E, 2); ``edge_owner``: (E,) obstacle index.
+    ``corner_m`` (V, 2) and ``corner_owner`` (V,): points where an obstacle is convex;
+    ``corner_from_rad``, ``corner_sweep_rad`` (V,): the corner's cone of outward
+    normals (counter-clockwise from ``from`` through ``sweep``), the directions in
+    which the clearance arc around the corner is part of the inflated boundary.
+    """
+
+    edge_start_m: np.ndarray
+    edge_end_m: np.ndarray
+    edge_owner: np.ndarray
+    n_owners: int
+    corner_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    corner_owner: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    corner_from_rad: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    corner_sweep_rad: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @classmethod
+    def from_polygons(cls, polygons) -> "PolygonSet":
+        a, b, own, corners, c_own, c_from, c_sweep = [], [], [], [], [], [], []
+        for k, poly in enumerate(polygons):
+            for ring in poly.rings:
+                a.append(ring)
+                b.append(np.roll(ring, -1, axis=0))
+                own.append(np.full(len(ring), k))
+                cc, cf, cs = _convex_corners(ring)
+                corners.append(cc)
+                c_own.append(np.full(len(cc), k))
+                c_from.append(cf)
+                c_sweep.append(cs)
+        if not a:
+            return cls(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, int), 0)
+        return cls(np.concatenate(a), np.concatenate(b), np.concatenate(own), len(polygons),
+                   np.concatenate(corners), np.concatenate(c_own), np.concatenate(c_from),
+                   np.concatenate(c_sweep))
+
+    def concat(self, other: "PolygonSet") -> "PolygonSet":
+        """Both sets as one; ``other``'s owners are numbered after this set's."""
+        return PolygonSet(
+            np.concatenate([self.edge_start_m, other.edge_start_m]),
+            np.concatenate([self.edge_end_m, other.edge_end_m]),
+            np.concatenate([self.edge_owner, other.edge_owner + self.n_owners]),
+            self.n_owners + other.n_owners,
+            np.concatenate([self.corner_m, other.corner_m]),
+            np.concatenate([self.corner_owner, other.corner_owner + self.n_owners]),
+            np.concatenate([self.corner_from_rad, other.corner_from_rad]),
+            np.concatenate([self.corner_sweep_rad, other.corner_sweep_rad]),
+        )
+
+    @property
+    def n_edges(self) -> int:
+        return len(self.edge_owner)
+
+    @cached_property
+    def extent_m(self) -> tuple[float, float, float, float]:
+        """xmin, xmax, ymin, ymax of all edges."""
+        pts = np.concatenate([self.edge_start_m, self.edge_end_m])
+        return (float(pts[:, 0].min()), float(pts[:, 0].max()), float(pts[:, 1].min()), float(pts[:, 1].max()))
+
+    @cached_property
+    def _tree(self):
+        import shapely
+
+        lo = np.minimum(self.edge_start_m, self.edge_end_m)
+        hi = np.maximum(self.edge_start_m, self.edge_end_m)
+        return shapely.STRtree(shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]))
+
+    def candidate_pairs(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(query, edge) index pairs whose boxes meet: query boxes ``lo``, ``hi`` (Q, 2)."""
+        q = len(lo)
+        if q * self.n_edges > DENSE_PAIR_LIMIT:
+            try:
+                import shapely
+            except ImportError:  # no maps extra: the dense test, in blocks
+                shapely = None
+            if shapely is not None:
+                return self._tree.query(shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]))
+        el = np.minimum(self.edge_start_m, self.edge_end_m)
+        eh = np.maximum(self.edge_start_m, self.edge_end_m)
+        block = max(1, DENSE_PAIR_LIMIT // max(1, self.n_edges))
+        out_q, out_e = [], []
+        for start in range(0, q, block):
+            hit = np.all((lo[start:start + block, None, :] <= eh[None]) & (hi[start:start + block, None, :] >= el[None]), axis=2)
+            qi, ei = np.nonzero(hit)
+            out_q.append(qi + start)
+            out_e.append(ei)
+        if not out_q:
+            return np.zeros(0, int), np.zeros(0, int)
+        return np.concatenate(out_q), np.concatenate(out_e)
+
+
+# ----------------------------------------------------------------------------- kernels
+
+
+def _cross(ox, oy, ax, ay, bx, by):
+    return (ax - ox) * (by - oy) - (ay - oy) * (bx - ox)
+
+
+def _point_segment_distance(p, a, b):
+    """Elementwise distance from points p to segments [a, b]; arrays (..., 2)."""
+    dx, dy = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
+    wx, wy = p[..., 0] - a[..., 0], p[..., 1] - a[..., 1]
+    dd = dx * dx + dy * dy
+    t = np.clip((wx * dx + wy * dy) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    return np.hypot(wx - t * dx, wy - t * dy)
+
+
+def _segments_cross(a, b, c, d, strict: bool):
+    """Elementwise: do [a, b] and [c, d] intersect (``strict``: properly, interiors only)?"""
+    o1 = _cross(a[..., 0], a[..., 1], b[..., 0], b[..., 1], c[..., 0], c[..., 1])
+    o2 = _cross(a[..., 0], a[..., 1], b[..., 0], b[..., 1], d[..., 0], d[..., 1])
+    o3 = _cross(c[..., 0], c[..., 1], d[..., 0], d[..., 1], a[..., 0], a[..., 1])
+    o4 = _cross(c[..., 0], c[..., 1], d[..., 0], d[..., 1], b[..., 0], b[..., 1])
+    if strict:
+        return (o1 * o2 < 0) & (o3 * o4 < 0)
+    collinear = (o1 == 0) & (o2 == 0)
+    return (o1 * o2 <= 0) & (o3 * o4 <= 0) & ~collinear
+
+
+def _segment_segment_distance(a, b, c, d):
+    """Elementwise exact distance between segments [a, b] and [c, d]."""
+    m = np.minimum(np.minimum(_point_segment_distance(a, c, d), _point_segment_distance(b, c, d)),
+                   np.minimum(_point_segment_distance(c, a, b), _point_segment_distance(d, a, b)))
+    return np.where(_segments_cross(a, b, c, d, strict=False), 0.0, m)
+
+
+def _ray_hits(p, a, b):
+    """Elementwise: does the ray from p towards +x cross edge [a, b] (half-open rule)?"""
+    ay, by = a[..., 1], b[..., 1]
+    straddle = (ay > p[..., 1]) != (by > p[..., 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_at = a[..., 0] + (p[..., 1] - ay) * (b[..., 0] - a[..., 0]) / (by - ay)
+    return straddle & (p[..., 0] < x_at)
+
+
+def segment_segment_distance(a, b, c, d) -> np.ndarray:
+    """Elementwise exact distance (m) between segments [a, b] and [c, d]; arrays (..., 2)."""
+    return _segment_segment_distance(np.asarray(a, float), np.asarray(b, float),
+                                     np.asarray(c, float), np.asarray(d, float))
+
+
+def arc_segment_distance(center, radius, start_rad, sweep_rad, p, q) -> np.ndarray:
+    """Elementwise exact distance (m) between arcs and segments [p, q].
+
+    Arc: ``center`` (A, 2), ``radius`` (A,), from ``start_rad`` counter-clockwise
+    through ``sweep_rad`` (A,) in [0, 2 pi]. The minimum is attained at an arc end,
+    a segment end, an arc point whose radius is normal to the segment, or where they
+    cross (distance 0); every candidate is a distance between a point of each.
+    """
+    o = np.asarray(center, float)
+    r = np.asarray(radius, float)
+    a0 = np.asarray(start_rad, float)
+    sw = np.asarray(sweep_rad, float)
+    p, q = np.asarray(p, float), np.asarray(q, float)
+
+    def on_arc(x):
+        v = x - o
+        return np.mod(np.arctan2(v[..., 1], v[..., 0]) - a0, 2 * math.pi) <= sw
+
+    def at(ang):
+        return o + r[..., None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+
+    d = np.minimum(_point_segment_distance(at(a0), p, q), _point_segment_distance(at(a0 + sw), p, q))
+    for end in (p, q):
+        d = np.where(on_arc(end), np.minimum(d, np.abs(np.hypot(*(end - o).T) - r)), d)
+    u = q - p
+    uu = np.sum(u * u, axis=-1)
+    nrm = np.stack([-u[..., 1], u[..., 0]], axis=-1) / np.sqrt(np.where(uu > 0, uu, 1.0))[..., None]
+    for sgn in (1.0, -1.0):
+        x = o + sgn * r[..., None] * nrm
+        t = np.sum((x - p) * u, axis=-1) / np.where(uu > 0, uu, 1.0)
+        good = on_arc(x) & (t >= 0) & (t <= 1) & (uu > 0)
+        d = np.where(good, np.minimum(d, np.abs(np.sum((x - p) * nrm, axis=-1))), d)
+    w = p - o
+    bq = np.sum(u * w, axis=-1)
+    cq = np.sum(w * w, axis=-1) - r * r
+    disc = bq * bq - uu * cq
+    root = np.sqrt(np.maximum(disc, 0.0))
+    for sgn in (1.0, -1.0):
+        t = (-bq + sgn * root) / np.where(uu > 0, uu, 1.0)
+        good = (disc >= 0) & (uu > 0) & (t >= 0) & (t <= 1) & on_arc(p + t[..., None] * u)
+        d = np.where(good, 0.0, d)
+    return d
+
+
+# ----------------------------------------------------------------------------- distances
+
+
+def _nearest_edges(obst: PolygonSet, a, b, radius0: float):
+    """Exact (segment, owner) boundary distances, for every pair within the search radius.
+
+    Returns ``(dist (S, K) with +inf where farther than the final radius, radius)``; the
+    radius doubles from ``radius0`` until at least one pair is found, so the overall
+    minimum over the returned matrix is the exact minimum.
+    """
+    s = len(a)
+    lo0, hi0 = np.minimum(a, b), np.maximum(a, b)
+    x0, x1, y0, y1 = obst.extent_m
+    span = max(x1 - x0, y1 - y0, 1e-9)
+    radius = max(radius0, 1e-9 * span)
+    while True:
+        qi, ei = obst.candidate_pairs(lo0 - radius, hi0 + radius)
+        dist = np.full((s, obst.n_owners), np.inf)
+        if len(qi):
+            d = _segment_segment_distance(a[qi], b[qi], obst.edge_start_m[ei], obst.edge_end_m[ei])
+            d = np.where(d <= radius, d, np.inf)
+            np.minimum.at(dist, (qi, obst.edge_owner[ei]), d)
+        if np.isfinite(dist).any() or radius > 4.0 * span + np.abs(np.r_[a, b]).max():
+            return dist, radius
+        radius *= 4.0
+
+
+def _inside(obst: PolygonSet, p: np.ndarray) -> np.ndarray:
+    """(N, K) even-odd inside test of points p (N, 2) for each owner (boundary: either)."""
+    x1 = obst.extent_m[1]
+    lo = p.copy()
+    hi = np.column_stack([np.full(len(p), max(x1, float(p[:, 0].max())) + 1.0), p[:, 1]])
+    qi, ei = obst.candidate_pairs(lo, hi)
+    out = np.zeros((len(p), obst.n_owners), dtype=np.int64)
+    if len(qi):
+        hit = _ray_hits(p[qi], obst.edge_start_m[ei], obst.edge_end_m[ei])
+        np.add.at(out, (qi[hit], obst.edge_owner[ei][hit]), 1)
+    return (out % 2).astype(bool)
+
+
+def point_signed_distance(points_m: np.ndarray, obst: PolygonSet) -> np.ndarray:
+    """Signed distance (m) from points (N, 2) to each obstacle: (N, K), negative inside."""
+    p = np.asarray(points_m, dtype=float).reshape(-1, 2)
+    e_a, e_b = obst.edge_start_m, obst.edge_end_m
+    d = np.full((len(p), obst.n_owners), np.inf)
+    for start in range(0, len(p), max(1, DENSE_PAIR_LIMIT // max(1, obst.n_edges))):
+        blk = p[start:start + max(1, DENSE_PAIR_LIMIT // max(1, obst.n_edges))]
+        de = _point_segment_distance(blk[:, None, :], e_a[None], e_b[None])  # (n, E)
+        for k in range(obst.n_owners):
+            d[start:start + len(blk), k] = de[:, obst.edge_owner == k].min(axis=1)
+    return np.where(_inside(obst, p), -d, d)
+
+
+def _crossing_params(a, b, e_a, e_b) -> np.ndarray:
+    """Parameters t in [0, 1] where segment [a, b] meets the edges (ends of overlaps too)."""
+    d = b - a
+    e = e_b - e_a
+    w = e_a - a
+    den = d[0] * e[:, 1] - d[1] * e[:, 0]
+    par = den == 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / den
+        u = (w[:, 0] * d[1] - w[:, 1] * d[0]) / den
+    hit = ~par & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
+    dd = float(d @ d)
+    # collinear edges: their end points' projections bound an overlap
+    col = par & (np.abs(w[:, 0] * d[1] - w[:, 1] * d[0]) == 0.0)
+    t_col = np.concatenate([(w[col] @ d), ((e_b[col] - a) @ d)]) / dd if dd > 0 else np.zeros(0)
+    return np.concatenate([t[hit], t_col[(t_col >= 0) & (t_col <= 1)]])
+
+
+def _deepest(a, b, e_a, e_b, inside_fn, tol_m: float = DEPTH_TOL_M) -> float:
+    """Max over the segment [a, b] of the depth inside a region bounded by edges e_a, e_b.
+
+    The segment is cut where it meets the boundary; on each inside piece the depth
+    is the minimum over edges of functions convex in the segment parameter, so over
+    an interval it is at most min_e max(d_e(s0), d_e(s1)) (branch and bound;
+    intervals that cannot beat the best found by ``tol_m`` are dropped).
+    ``inside_fn(points) -> bool`` gives the side of each piece.
+    """
+    length = float(np.hypot(*(b - a)))
+    cuts = np.unique(np.r_[0.0, 1.0, _crossing_params(a, b, e_a, e_b)])
+    t0, t1 = cuts[:-1], cuts[1:]
+    inside = inside_fn(a + (0.5 * (t0 + t1))[:, None] * (b - a)) & (t1 > t0)
+    t0, t1 = t0[inside], t1[inside]
+    if len(t0) == 0:
+        return 0.0
+
+    def depth(t):
+        pts = a + t[:, None] * (b - a)
+        de = _point_segment_distance(pts[:, None, :], e_a[None], e_b[None])  # (n, E)
+        return de.min(axis=1), de
+
+    h0, d0 = depth(t0)
+    h1, d1 = depth(t1)
+    best = float(max(h0.max(), h1.max()))
+    for _ in range(200):
+        bound = np.min(np.maximum(d0, d1), axis=1)
+        keep = bound > best + tol_m
+        t0, t1, d0, d1 = t0[keep], t1[keep], d0[keep], d1[keep]
+        if len(t0) == 0 or length * float(np.max(t1 - t0)) < tol_m:
+            break
+        tm = 0.5 * (t0 + t1)
+        hm, dm = depth(tm)
+        best = max(best, float(hm.max()))
+        t0, t1 = np.r_[t0, tm], np.r_[tm, t1]
+        d0, d1 = np.r_[d0, dm], np.r_[dm, d1]
+    return best
+
+
+def _entering(obst: PolygonSet, a, b, dist):
+    """(S, K) bool: does segment s enter the interior of obstacle k?
+
+    A segment at positive distance from the boundary lies wholly on one side: its
+    midpoint's even-odd test decides. One that meets the boundary (distance 0) is
+    cut at every point where it meets an edge of k; it enters iff the midpoint of
+    one of the pieces lies inside (each piece is wholly on one side).
+    """
+    enter = _inside(obst, 0.5 * (a + b)) & (dist > 0.0)
+    for s, k in zip(*np.nonzero(dist <= 0.0)):
+        lo, hi = np.minimum(a[s], b[s])[None], np.maximum(a[s], b[s])[None]
+        _, ei = obst.candidate_pairs(lo, hi)
+        ei = ei[obst.edge_owner[ei] == k]
+        cuts = np.unique(np.r_[0.0, 1.0, _crossing_params(a[s], b[s], obst.edge_start_m[ei], obst.edge_end_m[ei])])
+        mids = a[s] + (0.5 * (cuts[:-1] + cuts[1:]))[:, None] * (b[s] - a[s])
+        off = _owner_distance(obst, mids, np.full(len(mids), k)) > 0.0
+        enter[s, k] = bool(np.any(_inside(obst, mids)[:, k] & off))
+    return enter
+
+
+def _owner_distance(obst: PolygonSet, pts: np.ndarray, owner: np.ndarray) -> np.ndarray:
+    """Distance from each point to the boundary of its own obstacle ``owner[i]``."""
+    out = np.empty(len(pts))
+    for i, (p, k) in enumerate(zip(pts, owner)):
+        sel = obst.edge_owner == k
+        out[i] = _point_segment_distance(p[None], obst.edge_start_m[sel], obst.edge_end_m[sel]).min()
+    return out
+
+
+def segments_clear(a_m: np.ndarray, b_m: np.ndarray, obst: PolygonSet, clearance_m: float,
+                   tol_m: float = 1e-10) -> np.ndarray:
+    """(S,) bool: segment [a, b] keeps >= ``clearance_m`` - ``tol_m`` from every obstacle.
+
+    Needs ``clearance_m > tol_m`` (then a clear segment does not meet any boundary,
+    and its midpoint's even-odd test tells outside from inside).
+    """
+    if not clearance_m > tol_m:
+        raise InputError(f"clearance: segments_clear needs clearance > {tol_m} m, got {clearance_m}")
+    a = np.asarray(a_m, dtype=float).reshape(-1, 2)
+    b = np.asarray(b_m, dtype=float).reshape(-1, 2)
+    ok = np.ones(len(a), dtype=bool)
+    if obst.n_owners == 0 or len(a) == 0:
+        return ok
+    reach = clearance_m - tol_m
+    qi, ei = obst.candidate_pairs(np.minimum(a, b) - reach, np.maximum(a, b) + reach)
+    if len(qi):
+        near = _segment_segment_distance(a[qi], b[qi], obst.edge_start_m[ei], obst.edge_end_m[ei]) < reach
+        ok[qi[near]] = False
+    idx = np.flatnonzero(ok)
+    if len(idx):
+        ok[idx[_inside(obst, 0.5 * (a[idx] + b[idx])).any(axis=1)]] = False
+    return ok
+
+
+def segment_signed_distance(a_m: np.ndarray, b_m: np.ndarray, obst: PolygonSet) -> np.ndarray:
+    """Signed distance (m) from segments [a, b] (S, 2) to each obstacle: (S, K).
+
+    Exact segment-to-region distance for a segment that stays outside; minus the
+    deepest penetration along it (to :data:`DEPTH_TOL_M`) for one that enters.
+    Dense over all edges; :func:`certify_polygons` is the fast path for a minimum.
+    """
+    a = np.asarray(a_m, dtype=float).reshape(-1, 2)
+    b = np.asarray(b_m, dtype=float).reshape(-1, 2)
+    dist = np.full((len(a), obst.n_owners), np.inf)
+    for k in range(obst.n_owners):
+        sel = obst.edge_owner == k
+        ea, eb = obst.edge_start_m[sel], obst.edge_end_m[sel]
+        dist[:, k] = _segment_segment_distance(a[:, None], b[:, None], ea[None], eb[None]).min(axis=1)
+    return _apply_depth(obst, a, b, dist)
+
+
+def _apply_depth(obst: PolygonSet, a, b, dist):
+    """``dist`` (S, K) with entering pairs replaced by minus their deepest penetration."""
+    out = dist.copy()
+    enter = _entering(obst, a, b, dist)
+    for s, k in zip(*np.nonzero(enter)):
+        # depth along the segment <= depth at a + length: only edges that near matter
+        reach = float(np.hypot(*(b[s] - a[s]))) + max(0.0, -float(point_signed_distance(a[s][None], obst)[0, k]))
+        lo, hi = np.minimum(a[s], b[s])[None] - reach, np.maximum(a[s], b[s])[None] + reach
+        _, ei = obst.candidate_pairs(lo, hi)
+        ei = ei[obst.edge_owner[ei] == k]
+        out[s, k] = -_deepest(a[s], b[s], obst.edge_start_m[ei], obst.edge_end_m[ei],
+                              lambda pts, k=k: _inside(obst, pts)[:, k])
+    return out
+
+
+@dataclass(frozen=True)
+class PolygonCertificate:
+    """Result of :func:`certify_polygons`.
+
+    ``min_distance_m``: smallest signed distance from the polyline to any obstacle
+    (negative: it enters one, by that depth); ``min_clearance_m`` = that minus the
+    clearance; ``closest_polygon`` the obstacle attaining it, ``closest_segment`` the
+    path segment (None without obstacles). ``valid``: min_clearance_m >= -tol.
+    """
+
+    valid: bool
+    min_distance_m: float
+    min_clearance_m: float
+    closest_polygon: int | None
+    closest_segment: int | None
+
+
+def certify_polygons(path_m: np.ndarray, polygons, clearance_m: float = 0.0, *,
+                     tol_m: float = 1e-9) -> PolygonCertificate:
+    """Exact minimum clearance of the polyline ``path_m`` (N, 2) from polygon obstacles.
+
+    ``polygons``: a :class:`PolygonSet` or a sequence of :class:`Polygon`. The path is
+    the straight segments between its points. Non-finite points are invalid
+    (clearance -inf). Large edge sets use the bounding-box tree (see the module
+    docstring); the minimum is exact either way.
+    """
+    obst = polygons if isinstance(polygons, PolygonSet) else PolygonSet.from_polygons(tuple(polygons))
+    p = np.asarray(path_m, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 2 or len(p) < 1 or not np.all(np.isfinite(p)):
+        return PolygonCertificate(False, -math.inf, -math.inf, None, None)
+    if obst.n_owners == 0:
+        return PolygonCertificate(True, math.inf, math.inf, None, None)
+    if len(p) == 1:
+        p = np.repeat(p, 2, axis=0)
+    a, b = p[:-1], p[1:]
+    dist, _ = _nearest_edges(obst, a, b, max(clearance_m, 0.0) + tol_m)
+    signed = _apply_depth(obst, a, b, dist)
+    s, k = np.unravel_index(int(np.argmin(signed)), signed.shape)
+    d = float(signed[s, k])
+    if not math.isfinite(d):
+        return PolygonCertificate(True, math.inf, math.inf, None, None)
+    return PolygonCertificate(d - clearance_m >= -tol_m, d, d - clearance_m, int(k), int(s))
+
+
+def polygon_penetration(paths_m: np.ndarray, obst: PolygonSet, clearance_m: float = 0.0) -> np.ndarray:
+    """Penetration (m) of a population of polylines (P, N, 2) into the inflated obstacles.
+
+    For each path, the sum over obstacles of max(clearance - d, 0) with d the
+    smallest boundary distance of the path's *points* (signed: negative inside), a
+    graded term for the population cost; it is not a certificate (a segment can cut
+    a corner between points), :func:`certify_polygons` is. Returns (P,).
+    """
+    paths = np.asarray(paths_m, dtype=float)
+    n_paths, n_pts = paths.shape[:2]
+    sd = point_signed_distance(paths.reshape(-1, 2), obst).reshape(n_paths, n_pts, obst.n_owners)
+    return np.maximum(clearance_m - sd.min(axis=1), 0.0).sum(axis=1)
