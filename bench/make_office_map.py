@@ -9,7 +9,8 @@ position, a door between the two left-hand lower rooms, rectangular furniture (d
 1.4 x 0.7 m, cabinets 0.5 x 1.2 m, seeded positions, kept 0.6 m from doors and walls)
 and an unknown (grey) 0.5 m margin outside the walls, as a SLAM map has. Pixels use
 map_saver's values: 254 free, 0 occupied, 205 unknown. ``office_pixels`` is also used by
-``bench/maps.py`` to make larger floors (``scale`` repeats the floor plan in x and y).
+``bench/maps.py`` to make larger floors (``tiles`` repeats the floor plan in x and y,
+each copy with its own seeded doors and furniture).
 """
 from __future__ import annotations
 
@@ -75,18 +76,18 @@ def _floor_tile(rng, img, res, ox, oy):
                     break
 
 
-def office_pixels(seed: int = 13, scale: int = 1, resolution_m: float = RESOLUTION_M) -> np.ndarray:
-    """The office floor as map_saver pixels (top row first); ``scale`` x ``scale`` floor tiles."""
+def office_pixels(seed: int = 13, tiles: tuple[int, int] = (1, 1), resolution_m: float = RESOLUTION_M) -> np.ndarray:
+    """The office floor as map_saver pixels (top row first); ``tiles`` floors in x and y."""
     rng = np.random.default_rng(seed)
-    w, h = FLOOR_M[0] * scale, FLOOR_M[1] * scale
+    w, h = FLOOR_M[0] * tiles[0], FLOOR_M[1] * tiles[1]
     cols = int(round((w + 2 * MARGIN_M) / resolution_m))
     rows = int(round((h + 2 * MARGIN_M) / resolution_m))
     img = np.full((rows, cols), UNKNOWN, dtype=np.uint8)
     m, t = MARGIN_M, OUTER_WALL_M
     _fill(img, resolution_m, m - t, m + w + t, m - t, m + h + t, OCCUPIED)
     _fill(img, resolution_m, m, m + w, m, m + h, FREE)
-    for i in range(scale):
-        for j in range(scale):
+    for i in range(tiles[0]):
+        for j in range(tiles[1]):
             _floor_tile(rng, img, resolution_m, m + i * FLOOR_M[0], m + j * FLOOR_M[1])
     return img
 
