@@ -117,11 +117,17 @@ def grid_from_pixels(pixels: np.ndarray, resolution_m: float, origin_m=(0.0, 0.0
 
     map_server trinary semantics (module docstring); unknown cells are obstacles.
     """
-    v = np.asarray(pixels, dtype=float)
-    p = v / 255.0 if negate else (255.0 - v) / 255.0
-    occupied = p > occupied_thresh
-    free = p < free_thresh
-    unknown = ~occupied & ~free
+    v = np.asarray(pixels)
+    if v.dtype == np.uint8:  # the formula once per grey level, then a table look-up
+        level = np.arange(256.0)
+        p = level / 255.0 if negate else (255.0 - level) / 255.0
+        occ_lut, unk_lut = p > occupied_thresh, ~(p > occupied_thresh) & ~(p < free_thresh)
+        occupied, unknown = occ_lut[v], unk_lut[v]
+    else:
+        v = v.astype(float)
+        p = v / 255.0 if negate else (255.0 - v) / 255.0
+        occupied = p > occupied_thresh
+        unknown = ~occupied & ~(p < free_thresh)
     cells = np.flipud(occupied | unknown)
     return OccupancyGrid(cells=cells, resolution_m=float(resolution_m),
                          origin_m=(float(origin_m[0]), float(origin_m[1])),
@@ -138,7 +144,7 @@ def _read_pixels(path: Path, where: str) -> np.ndarray:
             img.load()
             mode = img.mode
             if mode in ("1", "L", "P", "LA", "PA"):
-                arr = np.asarray(img.convert("L"), dtype=float)
+                arr = np.asarray(img if mode == "L" else img.convert("L"))
             elif mode in ("RGB", "RGBA", "RGBX"):
                 arr = np.asarray(img.convert("RGB"), dtype=float).mean(axis=2)
             else:
@@ -209,11 +215,17 @@ def load_map(path: str | os.PathLike) -> OccupancyGrid:
 
 def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Maximal runs of True along axis 1 of a 2-D bool array: (line, start, stop)."""
-    m = np.pad(mask, ((0, 0), (1, 1))).astype(np.int8)
+    m = np.zeros((mask.shape[0], mask.shape[1] + 2), dtype=np.int8)
+    m[:, 1:-1] = mask
     d = np.diff(m, axis=1)
-    li, st = np.nonzero(d == 1)
-    _, sp = np.nonzero(d == -1)
-    return li, st, sp  # both nonzero scans are row-major, so starts and stops pair up
+    flat = np.flatnonzero(d)  # row-major: in each line, a start then its stop
+    line, pos = np.divmod(flat, d.shape[1])
+    return line[0::2], pos[0::2], pos[1::2]
+
+
+#: lattice-corner code (bit 0: cell below-left, 1: below-right, 2: above-right, 3: above-left
+#: is an obstacle) -> cone start angles (in units of pi/2) of the convex corners there
+_CORNER_CONES = {1: (0,), 2: (1,), 4: (2,), 8: (3,), 5: (0, 2), 10: (1, 3)}
 
 
 def grid_edges(grid: OccupancyGrid) -> PolygonSet:
@@ -221,32 +233,32 @@ def grid_edges(grid: OccupancyGrid) -> PolygonSet:
 
     An edge lies between an obstacle cell and a free one (outside the image counts
     as free here, so obstacle cells on the image border get their border edges and
-    every boundary curve is closed); collinear unit edges are merged into runs.
+    every boundary curve is closed); collinear unit edges are merged into runs. A
+    lattice point with one obstacle cell of its four (or two diagonal ones) is a
+    convex corner; its cone of outward normals is the quadrant opposite the cell.
     """
     occ = np.pad(grid.cells, 1)  # (R+2, C+2); padded index i is lattice line i-1
     res, (ox, oy) = grid.resolution_m, grid.origin_m
-    # horizontal edges on lattice line y = i - 1 (between padded rows i-1 and i)
-    h = occ[1:, :] != occ[:-1, :]  # (R+1, C+2): h[i, j] edge at y = i, x in [j-1, j]
-    li, st, sp = _runs(h)
-    ha = np.column_stack([st - 1, li]).astype(float)
-    hb = np.column_stack([sp - 1, li]).astype(float)
-    v = occ[:, 1:] != occ[:, :-1]  # (R+2, C+1): v[i, j] edge at x = j, y in [i-1, i]
-    li, st, sp = _runs(v.T)
-    va = np.column_stack([li, st - 1]).astype(float)
-    vb = np.column_stack([li, sp - 1]).astype(float)
-    a = np.concatenate([ha, va]) * res + (ox, oy)
-    b = np.concatenate([hb, vb]) * res + (ox, oy)
-    # lattice corners with 1 obstacle cell of 4 (or 2 diagonal ones) are convex corners
-    q00, q01, q10, q11 = occ[:-1, :-1], occ[:-1, 1:], occ[1:, :-1], occ[1:, 1:]
-    count = q00.astype(int) + q01 + q10 + q11
-    single = count == 1
-    diagonal = (count == 2) & (q00 == q11)
-    # the cone of outward normals is the quadrant opposite the obstacle cell
+    # horizontal edges: h[i, j] between padded rows i and i+1, at y = i, x in [j-1, j]
+    li, st, sp = _runs(occ[1:, :] != occ[:-1, :])
+    ha, hb = np.column_stack([st - 1, li]), np.column_stack([sp - 1, li])
+    # vertical edges: v[j, i] between padded columns j and j+1, at x = j, y in [i-1, i]
+    li, st, sp = _runs(np.ascontiguousarray((occ[:, 1:] != occ[:, :-1]).T))
+    va, vb = np.column_stack([li, st - 1]), np.column_stack([li, sp - 1])
+    a = np.concatenate([ha, va]).astype(float) * res + (ox, oy)
+    b = np.concatenate([hb, vb]).astype(float) * res + (ox, oy)
+    o8 = occ.astype(np.uint8)
+    code = o8[:-1, :-1] | (o8[:-1, 1:] << 1) | (o8[1:, 1:] << 2) | (o8[1:, :-1] << 3)
+    lut = np.zeros(16, dtype=bool)
+    lut[list(_CORNER_CONES)] = True
+    flat = np.flatnonzero(lut[code])
+    ci, cj = np.divmod(flat, code.shape[1])
     pts, cone = [], []
-    for quad, start in ((q00, 0.0), (q01, 0.5), (q11, 1.0), (q10, 1.5)):
-        ci, cj = np.nonzero((single | diagonal) & quad)
-        pts.append(np.column_stack([cj, ci]))
-        cone.append(np.full(len(ci), start * math.pi))
+    for key, quads in _CORNER_CONES.items():
+        sel = code.ravel()[flat] == key
+        for q in quads:
+            pts.append(np.column_stack([cj[sel], ci[sel]]))
+            cone.append(np.full(int(sel.sum()), q * 0.5 * math.pi))
     corners = np.concatenate(pts).astype(float) * res + (ox, oy)
     return PolygonSet(a, b, np.zeros(len(a), dtype=int), 1 if len(a) else 0,
                       corners, np.zeros(len(corners), dtype=int), np.concatenate(cone),
