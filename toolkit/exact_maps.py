@@ -312,7 +312,7 @@ def _shortest_steps(graph: _Graph) -> list[tuple[int, bool]]:
     # keep the lightest of parallel edges, remembering which it was
     key = rows.astype(np.int64) * graph.n + cols
     order = np.lexsort((w, key))
-    first = np.r_[True, key[order][1:] != key[order][:-1]]
+    first = np.r_[True, key[order][1:] != key[order][:-1]][:len(order)]
     pick = order[first]
     mat = csr_matrix((w[pick], (rows[pick], cols[pick])), shape=(graph.n, graph.n))
     dist, pred = dijkstra(mat, directed=True, indices=0, return_predecessors=True)
