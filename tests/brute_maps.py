@@ -9,8 +9,9 @@ Nodes are points on the boundary of the obstacles inflated by the clearance: the
 vertices of ``O.buffer(c, quad_segs=q)`` (on the arcs around the corners, spacing at
 most ``step = pi / (2 q)``) and points at that spacing on every inflated circle.
 
-* Upper bound: nodes pushed out to ``c / cos(step / 2)`` (chords between neighbours
-  on an arc are then tangent to the c-arc), edges kept only if they keep the real
+* Upper bound: nodes pushed out to ``c / cos(step)`` (chords between neighbours up to
+  ``2 step`` apart on an arc then keep the clearance; GEOS may space its fillet
+  vertices slightly wider than ``step``), edges kept only if they keep the real
   clearance: every graph path is a valid path.
 * Lower bound: nodes on the true boundary, edges checked against obstacles shrunk by
   the sampling error ``R (1 - cos(2 step))`` (R the largest inflated radius): the
@@ -132,7 +133,8 @@ def brute_bounds(scenario, quad_segs: int = 32) -> dict:
     c = scenario.clearance_m
     radii = [o.radius_m + c for o in scenario.obstacles] + [c]
     shrink = max(radii) * (1.0 - math.cos(2 * step))
-    scale_up = 1.0 / math.cos(step / 2) * (1 + 1e-9)
+    # GEOS may space fillet vertices a little wider than the quantum: allow twice it
+    scale_up = 1.0 / math.cos(step) * (1 + 1e-9)
     upper, n_up, e_up = _graph_length(scenario, geom, scale_up, quad_segs, c, 0.0, 3 * step)
     lower, n_lo, e_lo = _graph_length(scenario, geom, 1.0, quad_segs, c - shrink, shrink, 3 * step)
     return {"lower": lower, "upper": upper, "nodes": n_up + n_lo, "edges": e_up + e_lo}

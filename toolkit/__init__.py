@@ -22,6 +22,13 @@ _EXPORTS = {
     "read_profile_csv": "profile", "WheelProfile": "profile", "run_avoidance": "dynamic", "plot_avoidance": "plot_dynamic",
 }
 
+# polygons and maps (issue 13)
+_EXPORTS.update({
+    "Polygon": "polygons", "PolygonSet": "polygons", "certify_polygons": "polygons",
+    "OccupancyGrid": "maps", "load_map": "maps", "exact_map_path": "exact_maps",
+    "random_polygon_scenario": "generate",
+})
+
 
 def __getattr__(name: str):
     if name in _EXPORTS:
