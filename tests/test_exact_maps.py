@@ -8,8 +8,8 @@ import shapely
 
 from brute_maps import brute_bounds, obstacle_geometry
 from toolkit.errors import InputError
-from toolkit.exact import exact_shortest_path
-from toolkit.exact_maps import NoPathError, exact_map_path
+from toolkit.exact import UnreachableError, exact_shortest_path
+from toolkit.exact_maps import exact_map_path
 from toolkit.generate import random_polygon_scenario
 from toolkit.scenario import load_scenario, scenario_from_dict
 
@@ -92,5 +92,5 @@ def test_zero_clearance_and_unreachable_goal_are_refused():
     wall = [[4, -1], [5, -1], [5, 5], [4, 5]]
     with pytest.raises(InputError, match="clearance"):
         exact_map_path(scenario_from_dict(dict(base, polygons=[{"vertices": [[4, 1], [5, 1], [5, 3]]}])))
-    with pytest.raises(NoPathError, match="unreachable"):
+    with pytest.raises(UnreachableError, match="unreachable"):
         exact_map_path(scenario_from_dict(dict(base, clearance=0.1, polygons=[{"vertices": wall}])))

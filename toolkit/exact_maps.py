@@ -27,7 +27,7 @@ corners are convex corners of the free space, where a taut string does not bend)
 The output polyline draws arcs as circumscribed polygons (every chord tangent to the
 arc, so it stays outside it) and is certified by :func:`toolkit.geometry.certify`;
 the arc step is refined up to three times if that fails, then
-:class:`CertificationError` is raised: an invalid path is never returned.
+:class:`toolkit.exact.CertificationError` is raised: an invalid path is never returned.
 
 Limits: polygons and maps need ``clearance > 0`` (with c = 0 the corner circles are
 points and the tests above degenerate; refused with InputError). Exactly touching
@@ -44,28 +44,19 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from .errors import InputError, SolveError
+from .errors import InputError
+from .exact import TOL_M, CertificationError, UnreachableError
 from .geometry import Certificate, certify, path_length, segment_point_distance
 from .polygons import PolygonSet, arc_segment_distance, segments_clear
 from .scenario import Scenario
 
-__all__ = ["MapPathPiece", "ExactMapPath", "exact_map_path", "NoPathError", "MapCertificationError"]
+__all__ = ["MapPathPiece", "ExactMapPath", "exact_map_path"]
 
 TWO_PI = 2.0 * math.pi
-#: Geometric tolerance (m) of the visibility tests; well inside geometry.CERT_TOL_M.
-TOL_M = 1e-10
-#: Angular tolerance (rad) of the cone tests.
+#: Angular tolerance (rad) of the cone tests (TOL_M, from toolkit.exact, is the length one).
 TOL_RAD = 1e-9
 #: Weight of zero-length graph edges (scipy drops explicit zeros).
 _TINY = 1e-300
-
-
-class NoPathError(InputError):
-    """No valid path joins the start and the goal."""
-
-
-class MapCertificationError(SolveError):
-    """The polyline of the exact path failed :func:`certify` (should not happen)."""
 
 
 @dataclass(frozen=True)
@@ -317,7 +308,7 @@ def _shortest_steps(graph: _Graph) -> list[tuple[int, bool]]:
     mat = csr_matrix((w[pick], (rows[pick], cols[pick])), shape=(graph.n, graph.n))
     dist, pred = dijkstra(mat, directed=True, indices=0, return_predecessors=True)
     if not np.isfinite(dist[1]):
-        raise NoPathError("goal is unreachable: the obstacles inflated by the clearance and the bounds "
+        raise UnreachableError("goal is unreachable: the obstacles inflated by the clearance and the bounds "
                           "separate it from the start")
     lookup = dict(zip(key[pick].tolist(), pick.tolist()))
     nodes = [1]
@@ -404,11 +395,11 @@ def exact_map_path(scenario: Scenario, *, arc_step_rad: float = 0.01, min_points
 
     Raises
     ------
-    NoPathError
+    toolkit.exact.UnreachableError
         The goal cannot be reached.
     InputError
         Polygons or a map with zero clearance; bad options.
-    MapCertificationError
+    toolkit.exact.CertificationError
         The polyline failed :func:`certify` even after refining the arc step.
     """
     if not (math.isfinite(arc_step_rad) and arc_step_rad > 0):
@@ -432,7 +423,7 @@ def exact_map_path(scenario: Scenario, *, arc_step_rad: float = 0.01, min_points
             break
         step /= 4.0
     else:
-        raise MapCertificationError(f"exact path polyline failed certification: {cert.reason}")
+        raise CertificationError(f"exact path polyline failed certification: {cert.reason}")
     path.setflags(write=False)
     return ExactMapPath(length_m=length, path_m=path, polyline_length_m=float(path_length(path)),
                         wall_time_s=time.perf_counter() - t_begin, certificate=cert, pieces=tuple(pieces),
