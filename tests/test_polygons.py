@@ -150,3 +150,14 @@ def test_population_penetration(scene):
         assert pen[i] == pytest.approx(ref, abs=1e-12)
     far = np.full((1, 5, 2), 20.0)
     assert polygon_penetration(far, obst, 0.1)[0] == 0.0
+
+
+def test_polygon_scene_round_trips_through_save(tmp_path):
+    from toolkit.scenario import load_scenario, save_scenario
+
+    s = scenario_from_dict(dict(ROOM, units="cm", bounds={"x": [0, 1000], "y": [0, 600]}, start=[100, 300],
+                                goal=[900, 300], clearance=20,
+                                polygons=[{"vertices": [[400, 200], [600, 200], [600, 400], [400, 400]]}]))
+    save_scenario(s, tmp_path / "room.json")
+    back = load_scenario(tmp_path / "room.json")
+    assert back.polygons == s.polygons and back.polygons[0].vertices_m[0] == pytest.approx((4.0, 2.0))
