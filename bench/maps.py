@@ -14,8 +14,10 @@ random polygon scenes (``toolkit.generate.random_polygon_scenario(seed)``, seeds
 Table 2: a 2020 x 1940-pixel office floor (5 x 8 copies of the floor plan of
 ``bench/make_office_map.py``, 0.05 m cells) written as PGM + YAML, then timed: loading it
 (``load_map``), extracting the obstacle boundary (``grid_edges``), certifying a 1000-point
-path along a corridor (valid) and a random walk across walls (invalid), and merging the
-cells into polygons (``grid_polygons``, not needed by certification).
+path along a corridor (valid) and a random walk across walls (invalid), merging the
+cells into polygons (``grid_polygons``, not needed by certification), and the graded
+penetration term of a population of 50 random-walk paths of 200 points
+(``polygon_penetration``, for the population cost to come).
 """
 from __future__ import annotations
 
@@ -41,7 +43,7 @@ from toolkit.exact_maps import exact_map_path  # noqa: E402
 from toolkit.generate import random_polygon_scenario  # noqa: E402
 from toolkit.geometry import certify  # noqa: E402
 from toolkit.maps import grid_edges, grid_polygons, load_map  # noqa: E402
-from toolkit.polygons import certify_polygons  # noqa: E402
+from toolkit.polygons import certify_polygons, polygon_penetration  # noqa: E402
 from toolkit.scenario import load_scenario  # noqa: E402
 
 AGREEMENT = 1e-4
@@ -90,6 +92,9 @@ def big_map_table() -> None:
     t4 = time.perf_counter()
     polys = grid_polygons(grid)
     t5 = time.perf_counter()
+    population = np.cumsum(rng.normal(0.0, 0.05, (50, 200, 2)), axis=1) + rng.uniform(5.0, 90.0, (50, 1, 2))
+    pen = polygon_penetration(population, edges, 0.2)
+    t6 = time.perf_counter()
     rows = [
         ["load_map (PGM + YAML, thresholds)", fmt_num(t1 - t0, 3), f"{grid.shape[0]} x {grid.shape[1]} cells"],
         ["grid_edges (boundary, corners)", fmt_num(t2 - t1, 3), f"{edges.n_edges} edges, {len(edges.corner_m)} corners"],
@@ -99,6 +104,7 @@ def big_map_table() -> None:
          f"valid={cert_bad.valid}, min clearance {cert_bad.min_clearance_m:.4f} m"],
         ["load + edges + certify corridor", fmt_num(t3 - t0, 3), "target < 1 s"],
         ["grid_polygons (shapely union)", fmt_num(t5 - t4, 3), f"{len(polys)} polygons"],
+        ["polygon_penetration, 50 paths x 200 pts", fmt_num(t6 - t5, 3), f"{int((pen > 0).sum())} paths penetrate"],
     ]
     print_table(["step", "wall_s", "result"], rows, title="2000 x 2000-cell map (one process, 1 worker)")
 

@@ -143,3 +143,18 @@ def test_bundled_office_map_and_scene_load():
     room = load_scenario(DATA / "polygon_room.json")
     assert len(room.polygons) == 5 and len(room.obstacles) == 1
     assert json.loads((DATA / "polygon_room.json").read_text())["polygons"][0]["vertices"]
+
+
+def test_indexed_point_distances_and_penetration_match_the_cell_union(monkeypatch, random_grid):
+    import toolkit.polygons as tp
+
+    monkeypatch.setattr(tp, "DENSE_PAIR_LIMIT", 1)  # force the bounding-box tree
+    edges = grid_from_pixels(np.where(random_grid.cells[::-1], 0, 254), 0.1, (-1.0, 0.5)).edges
+    ref = cell_union(random_grid)
+    pts = np.random.default_rng(9).uniform([-1.0, 0.5], [3.0, 3.5], (2000, 2))
+    d = shapely.distance(ref.boundary, shapely.points(pts))
+    ref_sd = np.where(shapely.contains_xy(ref, pts[:, 0], pts[:, 1]), -d, d)
+    assert np.allclose(point_signed_distance(pts, edges)[:, 0], ref_sd, atol=1e-12)
+    pen = tp.polygon_penetration(pts.reshape(20, 100, 2), edges, 0.05)
+    ref_pen = np.maximum(0.05 - ref_sd.reshape(20, 100).min(axis=1), 0.0)
+    assert np.allclose(pen, ref_pen, atol=1e-12)

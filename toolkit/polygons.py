@@ -391,17 +391,42 @@ def _inside(obst: PolygonSet, p: np.ndarray) -> np.ndarray:
     return (out % 2).astype(bool)
 
 
-def point_signed_distance(points_m: np.ndarray, obst: PolygonSet) -> np.ndarray:
-    """Signed distance (m) from points (N, 2) to each obstacle: (N, K), negative inside."""
+def point_signed_distance(points_m: np.ndarray, obst: PolygonSet, cap_m: float = math.inf) -> np.ndarray:
+    """Signed distance (m) from points (N, 2) to each obstacle: (N, K), negative inside.
+
+    Exact everywhere when ``cap_m`` is inf. With a finite ``cap_m``, an outside
+    distance above it may be returned as +inf (enough for a penetration term, and
+    much faster on large maps); inside distances are always exact.
+    """
     p = np.asarray(points_m, dtype=float).reshape(-1, 2)
-    e_a, e_b = obst.edge_start_m, obst.edge_end_m
+    inside = _inside(obst, p)
     d = np.full((len(p), obst.n_owners), np.inf)
-    for start in range(0, len(p), max(1, DENSE_PAIR_LIMIT // max(1, obst.n_edges))):
-        blk = p[start:start + max(1, DENSE_PAIR_LIMIT // max(1, obst.n_edges))]
-        de = _point_segment_distance(blk[:, None, :], e_a[None], e_b[None])  # (n, E)
-        for k in range(obst.n_owners):
-            d[start:start + len(blk), k] = de[:, obst.edge_owner == k].min(axis=1)
-    return np.where(_inside(obst, p), -d, d)
+    if obst.n_owners == 0 or len(p) == 0:
+        return d
+    x0, x1, y0, y1 = obst.extent_m
+    span = max(x1 - x0, y1 - y0, 1e-9)
+    far = span + float(np.max(np.abs(p - (0.5 * (x0 + x1), 0.5 * (y0 + y1))))) * 2.0
+    radius = max(min(cap_m, 0.01 * span), 1e-9 * span)
+    todo = np.ones(d.shape, dtype=bool)  # (point, owner) not yet known
+    while True:
+        rows = np.flatnonzero(todo.any(axis=1))
+        if len(rows) == 0:
+            break
+        qi, ei = obst.candidate_pairs(p[rows] - radius, p[rows] + radius)
+        if len(qi):
+            de = _point_segment_distance(p[rows[qi]], obst.edge_start_m[ei], obst.edge_end_m[ei])
+            found = np.full((len(rows), obst.n_owners), np.inf)
+            np.minimum.at(found, (qi, obst.edge_owner[ei]), de)
+            # every edge within the radius is a candidate: a minimum <= radius is exact
+            sure = found <= radius
+            d[rows] = np.where(todo[rows] & sure, found, d[rows])
+            todo[rows] &= ~sure
+        beyond_cap = todo & ~inside & (radius >= cap_m)
+        todo &= ~beyond_cap
+        if radius > far:
+            break
+        radius *= 4.0
+    return np.where(inside, -d, d)
 
 
 def _crossing_params(a, b, e_a, e_b) -> np.ndarray:
@@ -601,5 +626,5 @@ def polygon_penetration(paths_m: np.ndarray, obst: PolygonSet, clearance_m: floa
     """
     paths = np.asarray(paths_m, dtype=float)
     n_paths, n_pts = paths.shape[:2]
-    sd = point_signed_distance(paths.reshape(-1, 2), obst).reshape(n_paths, n_pts, obst.n_owners)
+    sd = point_signed_distance(paths.reshape(-1, 2), obst, cap_m=clearance_m).reshape(n_paths, n_pts, obst.n_owners)
     return np.maximum(clearance_m - sd.min(axis=1), 0.0).sum(axis=1)
