@@ -94,3 +94,11 @@ def test_zero_clearance_and_unreachable_goal_are_refused():
         exact_map_path(scenario_from_dict(dict(base, polygons=[{"vertices": [[4, 1], [5, 1], [5, 3]]}])))
     with pytest.raises(UnreachableError, match="unreachable"):
         exact_map_path(scenario_from_dict(dict(base, clearance=0.1, polygons=[{"vertices": wall}])))
+
+
+def test_too_many_corners_is_refused_up_front(monkeypatch):
+    import toolkit.exact_maps as em
+
+    monkeypatch.setattr(em, "MAX_CANDIDATES", 1000)
+    with pytest.raises(InputError, match="candidate tangents"):
+        exact_map_path(load_scenario(DATA / "office.json"))  # 88 corners: 15664 candidates

@@ -29,7 +29,10 @@ arc, so it stays outside it) and is certified by :func:`toolkit.geometry.certify
 the arc step is refined up to three times if that fails, then
 :class:`toolkit.exact.CertificationError` is raised: an invalid path is never returned.
 
-Limits: polygons and maps need ``clearance > 0`` (with c = 0 the corner circles are
+Limits: the graph has O(n^2) candidate tangents for n circles and convex corners; a
+scene needing more than :data:`MAX_CANDIDATES` is refused up front (InputError) rather
+than exhausting memory (a 2000 x 2000-cell office floor has ~3800 corners: refused; the
+bundled office map has 88). Polygons and maps need ``clearance > 0`` (with c = 0 the corner circles are
 points and the tests above degenerate; refused with InputError). Exactly touching
 inflated obstacles (zero-width pinches) are handled within a 1e-10 m tolerance, not a
 tested guarantee. Nothing moves: the static scene only.
@@ -57,6 +60,8 @@ TWO_PI = 2.0 * math.pi
 TOL_RAD = 1e-9
 #: Weight of zero-length graph edges (scipy drops explicit zeros).
 _TINY = 1e-300
+#: Most candidate tangent segments one call builds (about 100 bytes each in flight).
+MAX_CANDIDATES = 10_000_000
 
 
 @dataclass(frozen=True)
@@ -411,6 +416,10 @@ def exact_map_path(scenario: Scenario, *, arc_step_rad: float = 0.01, min_points
         raise InputError("clearance: the exact path among polygons or map cells needs clearance > 0")
     t_begin = time.perf_counter()
     circ = _circles(scenario, obst)
+    n = len(circ.radius)
+    if 2 * n * (n - 1) + 4 * n > MAX_CANDIDATES:
+        raise InputError(f"exact_map_path: {n} circles and convex corners need {2 * n * (n - 1) + 4 * n:.3g} "
+                         f"candidate tangents (limit {MAX_CANDIDATES:.3g}, ~100 bytes each); crop the map")
     graph = _graph(scenario, circ, obst)
     pieces = _pieces(graph, _shortest_steps(graph), circ)
     length = float(sum(p.length_m for p in pieces))
