@@ -36,7 +36,8 @@ _EXPORTS = {
 # polygons and maps (issue 13)
 _EXPORTS.update({
     "Polygon": "polygons", "PolygonSet": "polygons", "certify_polygons": "polygons",
-    "OccupancyGrid": "maps", "load_map": "maps", "exact_map_path": "exact_maps",
+    "polygon_penetration": "polygons", "OccupancyGrid": "maps", "load_map": "maps",
+    "grid_edges": "maps", "grid_polygons": "maps", "exact_map_path": "exact_maps",
     "random_polygon_scenario": "generate",
 })
 
