@@ -334,11 +334,24 @@ def test_cli_seed_start_summary_and_quiet(tmp_path, capsys):
     assert float(summary[4]) == pytest.approx(np.median(lengths), abs=1e-4)
     assert float(summary[5]) == pytest.approx(np.median(lengths) / rows[0]["exact_length_m"], abs=1e-4)
     assert main(["-q", "study", "data/sparse_3.json", "--algorithms", "pso", "--seeds", "1", "--workers", "1",
-                 "--pop", "12", "--iters", "10", "--out", str(out)]) == 0
+                 "--pop", "12", "--iters", "10", "--out", str(tmp_path / "q.csv")]) == 0
     assert "runs done" not in capsys.readouterr().err  # -q before the subcommand
     assert main(["-v", "study", "data/sparse_3.json", "--algorithms", "pso", "--seeds", "1", "--workers", "1",
-                 "--pop", "12", "--iters", "10", "--out", str(out)]) == 0
+                 "--pop", "12", "--iters", "10", "--out", str(tmp_path / "v.csv")]) == 0
     assert "runs done" in capsys.readouterr().err
+
+
+def test_an_existing_study_csv_is_never_overwritten_without_resume(tmp_path, capsys):
+    out = tmp_path / "s.csv"
+    argv = ["study", "data/sparse_3.json", "--algorithms", "pso", "--seeds", "1", "--workers", "1",
+            "--pop", "12", "--iters", "10", "--out", str(out), "-q"]
+    assert main(argv) == 0
+    before = out.read_bytes()
+    capsys.readouterr()
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--resume" in err[0] and str(out) in err[0]
+    assert out.read_bytes() == before
 
 
 def test_rows_record_scenario_hash_and_version(scenarios):

@@ -471,7 +471,9 @@ class _CsvSink:
         if resume and not self.stdout and Path(out).exists():
             self.lines = _read_rows(Path(out))
         elif not resume and os.path.isfile(out) and os.path.getsize(out) > 0:
-            logger.warning("study: %s exists: overwriting it (resume keeps its rows)", out)
+            # never destroy finished rows of an earlier study: the user decides
+            raise InputError(f"out: {out} exists and is not empty: pass resume (--resume) to finish it, "
+                             "or remove it to start again")
         if self.stdout:
             self.fh, self.own = sys.stdout, False
         else:
