@@ -161,11 +161,13 @@ def test_circle_not_blocking_is_straight_line():
     check_output(res, scen)
 
 
-def test_start_equals_goal():
-    scen = scene([((0.0, 2.0), 1.0)], (1, 0), (1, 0))
-    res = exact_shortest_path(scen)
-    assert res.length_m == 0.0 and res.pieces == ()
-    assert len(res.path_m) >= 200 and res.certificate.valid
+def test_start_equals_goal_is_refused():
+    # nothing to plan: an input error naming the goal, not a zero-length "valid" path
+    with pytest.raises(ScenarioError, match="goal: 0 m from the start"):
+        scene([((0.0, 2.0), 1.0)], (1, 0), (1, 0))  # the loader refuses
+    scen = scene([((0.0, 2.0), 1.0)], (1, 0), (2, 0)).with_changes(goal_m=(1.0, 0.0))
+    with pytest.raises(ScenarioError, match="goal: 0 m from the start"):
+        exact_shortest_path(scen)  # and so does the solver, for a scenario built in Python
 
 
 def test_start_on_circle_boundary():

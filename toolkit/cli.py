@@ -7,19 +7,22 @@ Heavy packages (casadi, toppra, cvxpy) are imported by the commands that use the
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
+from .errors import InputError
 from .optimizers import ALGORITHMS  # a name table: imports no algorithm module
 
 __all__ = ["main", "UsageError"]
 
 ALGORITHM_NAMES = tuple(ALGORITHMS)
+_COMMANDS = ("plan", "exact", "profile", "avoid", "study", "demo", "scenarios")
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 
 
-class UsageError(Exception):
-    """Bad input or usage: exit 2 with this one-line message."""
+class UsageError(InputError):
+    """Bad input or usage: exit 2 with this one-line message (which names the program)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -267,6 +270,8 @@ def cmd_demo(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="path-toolkit", description="Path planning, refinement, wheel profiles and moving-"
                 "obstacle avoidance for differential-drive robots. SI units throughout.")
+    p.add_argument("--debug", action="store_true",
+                   help="show the traceback of an internal error (also accepted after the command)")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     q = sub.add_parser("plan", help="global plan with a metaheuristic, optional CasADi refinement")
@@ -334,28 +339,116 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+#: options holding an output file (checked before any work starts)
+_OUTPUT_OPTIONS = ("out", "csv", "plot")
+
+
+def _check_outputs(args) -> None:
+    """Refuse, before the work, every output argument that cannot be written."""
+    from ._io import check_output, check_output_dir
+
+    if args.command == "demo":
+        check_output_dir(args.out, "--out")
+        return
+    seen = {}
+    for name in _OUTPUT_OPTIONS:
+        value = getattr(args, name, None)
+        check_output(value, f"--{name}")
+        if value not in (None, "-"):
+            real = os.path.realpath(value)
+            if real in seen:
+                raise UsageError(f"--{name} and --{seen[real]} name the same file: {value}")
+            seen[real] = name
+
+
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that cleanups (temporary files) run."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated()
+
+
+class _SafeText:
+    """A text stream that escapes control characters (a scenario name with ESC or CR
+    must not drive the terminal); newlines and tabs pass. Binary writes to ``.buffer``
+    (``--out -``) are untouched."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        from ._checks import safe_text
+
+        lines = text.split("\n")
+        return self._stream.write("\n".join(safe_text(ln.replace("\t", " "), limit=1 << 30) for ln in lines))
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def _split_debug(argv: list[str]) -> tuple[list[str], bool]:
+    """``--debug`` is accepted anywhere on the line (before or after the command)."""
+    rest = [a for a in argv if a != "--debug"]
+    return rest, len(rest) != len(argv)
+
+
+def _run(parser, argv: list[str]) -> int:
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 2
+    _check_outputs(args)
+    return int(args.func(args))
+
+
 def main(argv: list[str] | None = None) -> int:
+    """The console script. Exit status (DESIGN.md, "Command line"): 0 done and valid;
+    1 not valid or a solve that cannot finish (:class:`toolkit.SolveError`); 2 bad input
+    or usage (:class:`toolkit.InputError`, one line); 3 internal error (one line, the
+    traceback with ``--debug``); 130 Ctrl-C; 143 SIGTERM."""
+    import signal
+    import threading
+    import traceback
+
+    from ._checks import safe_text
+    from .errors import InputError, SolveError
+
+    argv, debug = _split_debug(list(sys.argv[1:] if argv is None else argv))
     parser = build_parser()
-    args = None
+    command = next((a for a in argv if a in _COMMANDS), None)
+    prog = f"path-toolkit{' ' + command if command else ''}"
+    old_out, old_err = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = _SafeText(old_out), _SafeText(old_err)
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    old_term = signal.signal(signal.SIGTERM, _on_sigterm) if in_main_thread else None
+
+    def fail(code: int, message: str) -> int:
+        if debug:
+            traceback.print_exc()
+        print(safe_text(message, limit=2000), file=sys.stderr)
+        return code
+
     try:
-        args = parser.parse_args(argv)
-        if not getattr(args, "command", None):
-            parser.print_help()
-            return 2
-        return int(args.func(args))
+        return _run(parser, argv)
     except UsageError as exc:
-        print(str(exc), file=sys.stderr)
-        return 2
-    except ValueError as exc:  # ScenarioError and bad option values
-        command = getattr(args, "command", None)
-        print(f"path-toolkit{' ' + command if command else ''}: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"path-toolkit: {exc.strerror or exc}: {exc.filename or ''}", file=sys.stderr)
-        return 2
+        return fail(2, str(exc))
+    except InputError as exc:  # bad input, also an output path that cannot be written
+        return fail(2, f"{prog}: {exc}")
+    except SolveError as exc:
+        return fail(1, f"{prog}: {exc}")
     except KeyboardInterrupt:
-        print("path-toolkit: interrupted", file=sys.stderr)
-        return 130
+        return fail(130, f"{prog}: interrupted")
+    except _Terminated:
+        return fail(143, f"{prog}: terminated")
+    except SystemExit as exc:  # argparse --help / --version
+        return exc.code if isinstance(exc.code, int) else 0
+    except Exception as exc:  # a bug (MemoryError and RecursionError included): one line
+        return fail(3, f"{prog}: internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)")
+    finally:
+        sys.stdout, sys.stderr = old_out, old_err
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, old_term)
 
 
 if __name__ == "__main__":

@@ -66,7 +66,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from .geometry import Certificate, certify, path_length, segment_point_distance
 from .errors import InputError, SolveError
-from .scenario import Scenario, ScenarioError
+from .scenario import Scenario, ScenarioError, check_endpoints
 
 __all__ = [
     "UnreachableError",
@@ -445,10 +445,13 @@ def exact_shortest_path(scenario: Scenario, *, arc_step_rad: float = 0.01,
     CertificationError
         The polyline failed :func:`certify` even after refining the arc step.
     """
-    if not (math.isfinite(arc_step_rad) and arc_step_rad > 0):
-        raise ValueError(f"arc_step_rad: must be a positive number, got {arc_step_rad}")
-    if min_points < 2:
-        raise ValueError(f"min_points: must be >= 2, got {min_points}")
+    if not isinstance(scenario, Scenario):
+        raise InputError(f"scenario: expected a Scenario, got {type(scenario).__name__}")
+    if not (isinstance(arc_step_rad, (int, float)) and math.isfinite(arc_step_rad) and arc_step_rad > 0):
+        raise InputError(f"arc_step_rad: must be a positive number, got {arc_step_rad!r}")
+    if isinstance(min_points, bool) or not isinstance(min_points, int) or min_points < 2:
+        raise InputError(f"min_points: must be an integer >= 2, got {min_points!r}")
+    check_endpoints(scenario)  # also refuses start == goal (nothing to plan)
     t_begin = time.perf_counter()
     s = np.asarray(scenario.start_m, float)
     g = np.asarray(scenario.goal_m, float)

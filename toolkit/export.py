@@ -1,48 +1,27 @@
 """Writing results: atomic file writes, the plan-result JSON, the wheel-profile CSV."""
 from __future__ import annotations
 
-import json
 import os
-import tempfile
 from pathlib import Path
 
+from ._io import check_output, write_json, write_text
 from .errors import InputError
 
-__all__ = ["write_text_atomic", "write_json_atomic"]
+__all__ = ["write_text_atomic", "write_json_atomic", "check_output"]
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename.
-
-    A failure part-way leaves the old file (or none), never half a file.
+    """Write ``text`` to ``path`` safely: a regular file atomically (temp file + fsync +
+    rename, never half a file), a symlink's target, a device or FIFO directly, ``-`` to
+    stdout. See :mod:`toolkit._io`; raises :class:`toolkit._io.OutputError` (an
+    ``InputError``) naming ``path``.
     """
-    p = Path(path)
-    if p.parent and not p.parent.exists():
-        p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent or ".")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-        _chmod_like_open(tmp)
-        os.replace(tmp, p)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-
-
-def _chmod_like_open(path: str) -> None:
-    """mkstemp makes 0600 files; give the mode a plain open() would (0666 & ~umask)."""
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(path, 0o666 & ~umask)
+    write_text(path, text)
 
 
 def write_json_atomic(path: str | os.PathLike, data) -> None:
-    """Write ``data`` as indented JSON, atomically."""
-    write_text_atomic(path, json.dumps(data, indent=2) + "\n")
+    """Write ``data`` as indented strict JSON (non-finite numbers become null), safely."""
+    write_json(path, data)
 
 
 # ----------------------------------------------------------------------------- wheel-profile CSV

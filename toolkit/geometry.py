@@ -97,7 +97,8 @@ def certify(path: np.ndarray, scenario: Scenario, tol_m: float = CERT_TOL_M) -> 
     Valid means: at least two points, finite, starts at the start and ends at the
     goal (within ``tol_m``), every point inside the bounds (so every segment is,
     the bounds being convex), and every segment at distance >= radius + clearance
-    from every static obstacle centre (exact segment-circle distance).
+    from every static obstacle centre (exact segment-circle distance). Any non-finite
+    coordinate or distance makes the path not valid (a NaN never passes).
     """
     p = np.asarray(path, dtype=float)
     if p.ndim != 2 or p.shape[1] != 2 or len(p) < 2:
@@ -106,16 +107,22 @@ def certify(path: np.ndarray, scenario: Scenario, tol_m: float = CERT_TOL_M) -> 
         return Certificate(False, float("-inf"), None, False, "path has non-finite points")
     lo, hi = scenario.lower_m, scenario.upper_m
     in_bounds = bool(np.all(p >= lo - tol_m) and np.all(p <= hi + tol_m))
+    reasons = []
     if len(scenario.obstacles):
         gaps = polyline_point_distance(p, scenario.centers_m) - scenario.inflated_radii_m
-        k = int(np.argmin(gaps))
-        min_clear, closest = float(gaps[k]), k
+        if not np.all(np.isfinite(gaps)):  # overflow in the squares: never a pass
+            k = int(np.argmin(np.isfinite(gaps)))
+            min_clear, closest = float("nan"), k
+            reasons.append(f"distance to obstacle {k} is not finite (coordinates too large)")
+        else:
+            k = int(np.argmin(gaps))
+            min_clear, closest = float(gaps[k]), k
     else:
         min_clear, closest = float("inf"), None
-    reasons = []
-    if np.hypot(*(p[0] - scenario.start_m)) > tol_m:
+    # written as "not (d <= tol)" so that a NaN distance fails the check
+    if not np.hypot(*(p[0] - scenario.start_m)) <= tol_m:
         reasons.append("path does not start at the start")
-    if np.hypot(*(p[-1] - scenario.goal_m)) > tol_m:
+    if not np.hypot(*(p[-1] - scenario.goal_m)) <= tol_m:
         reasons.append("path does not end at the goal")
     if not in_bounds:
         reasons.append("path leaves the bounds")

@@ -49,6 +49,7 @@ import numpy as np
 from .geometry import Certificate, certify, path_length
 from .optimizers import OptimizeResult, get_optimizer
 from .paths import spline_paths
+from .errors import InputError
 from .scenario import Scenario
 
 __all__ = ["PathCost", "PlanResult", "plan", "FORMULATIONS", "free_space_init"]
@@ -390,6 +391,46 @@ def _finite_or_none(v: float) -> float | None:
     return float(v) if np.isfinite(v) else None
 
 
+def _check_plan_arguments(scenario, algorithm, *, seed, pop_size, max_iter, n_points, n_samples, formulation,
+                          beta, init, max_evaluations, refine, refine_options, callback) -> None:
+    """Refuse bad arguments of :func:`plan` up front, each an :class:`InputError` naming it,
+    and a population whose distance arrays would not fit in memory."""
+    from . import _checks as chk
+    from .optimizers import ALGORITHMS
+    from .scenario import check_endpoints
+
+    if not isinstance(scenario, Scenario):
+        raise InputError(f"scenario: expected a Scenario, got {type(scenario).__name__}")
+    check_endpoints(scenario)
+    if not isinstance(algorithm, str) or algorithm.lower() not in ALGORITHMS:
+        raise InputError(f"algorithm: unknown {chk.safe_text(repr(algorithm), 40)} "
+                         f"(choose from {', '.join(ALGORITHMS)})")
+    if seed is not None:
+        chk.integer(seed, "seed", minimum=0)
+    pop = chk.integer(pop_size, "pop_size", minimum=2)
+    chk.integer(max_iter, "max_iter", minimum=0)
+    chk.integer(n_points, "n_points", minimum=1, maximum=1000)
+    samples = chk.integer(n_samples, "n_samples", minimum=2)
+    if max_evaluations is not None:
+        chk.integer(max_evaluations, "max_evaluations", minimum=1)
+    if formulation not in FORMULATIONS:
+        raise InputError(f"formulation: expected one of {FORMULATIONS}, got {chk.safe_text(repr(formulation), 40)}")
+    if beta is not None:
+        chk.non_negative(beta, "beta")
+    if init not in ("free", "uniform"):
+        raise InputError(f"init: expected 'free' or 'uniform', got {chk.safe_text(repr(init), 40)}")
+    if not isinstance(refine, bool):
+        raise InputError(f"refine: expected True or False, got {chk.safe_text(repr(refine), 40)}")
+    if refine_options is not None and not isinstance(refine_options, dict):
+        raise InputError(f"refine_options: expected a dict, got {type(refine_options).__name__}")
+    if callback is not None and not callable(callback):
+        raise InputError("callback: expected a callable")
+    # the population's sample-to-centre distance arrays, (K, P, S) float64, with temporaries
+    k = len(scenario.obstacles)
+    chk.check_memory("pop_size", 8.0 * pop * samples * (4 + 4 * k),
+                     f"a population of {pop} x {samples} samples among {k} obstacles")
+
+
 def plan(scenario: Scenario, algorithm: str = "hgamcpso", *, seed: int | None = None,
          pop_size: int = 50, max_iter: int = 100, n_points: int = 4, n_samples: int = 200,
          formulation: str = "penalty", beta: float | None = None, init: str = "free",
@@ -415,8 +456,10 @@ def plan(scenario: Scenario, algorithm: str = "hgamcpso", *, seed: int | None = 
     ``optimizer.history`` is the optimizer's best cost per iteration;
     ``feasible_history_m`` the shortest collision-free length found by then (inf before any).
     """
-    if init not in ("free", "uniform"):
-        raise ValueError(f"init: expected 'free' or 'uniform', got {init!r}")
+    _check_plan_arguments(scenario, algorithm, seed=seed, pop_size=pop_size, max_iter=max_iter,
+                          n_points=n_points, n_samples=n_samples, formulation=formulation, beta=beta, init=init,
+                          max_evaluations=max_evaluations, refine=refine, refine_options=refine_options,
+                          callback=callback)
     cost = PathCost(scenario, n_points=n_points, n_samples=n_samples, formulation=formulation, beta=beta)
     archive = _FeasibleArchive(cost)
 

@@ -48,23 +48,18 @@ def draw_scenario(ax, scenario: Scenario, *, moving: bool = True) -> None:
 
 
 def save_figure(fig, path: str | os.PathLike) -> None:
-    """Save ``fig`` atomically (temporary file + rename), then close it."""
-    from pathlib import Path
-    import tempfile
+    """Render ``fig`` in memory, write it safely (:func:`toolkit._io.write_bytes`: atomic
+    for a regular file, no temporary file while rendering), then close it."""
+    import io
 
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.stem}.", suffix=p.suffix or ".png", dir=p.parent)
-    os.close(fd)
+    from ._io import write_bytes
+
     try:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
-        from .export import _chmod_like_open
-
-        _chmod_like_open(tmp)
-        os.replace(tmp, p)
+        buf = io.BytesIO()
+        suffix = os.path.splitext(os.fspath(path))[1].lstrip(".").lower()
+        fig.savefig(buf, dpi=110, bbox_inches="tight", format=suffix if suffix in ("png", "pdf", "svg") else "png")
+        write_bytes(path, buf.getvalue())
     finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
         _plt().close(fig)
 
 

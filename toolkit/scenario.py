@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from . import _checks as chk
+from ._checks import FieldError
 from .errors import InputError
 
 __all__ = [
@@ -28,7 +30,16 @@ __all__ = [
     "scenario_from_dict",
     "scenario_to_dict",
     "save_scenario",
+    "check_endpoints",
+    "MIN_START_GOAL_M",
 ]
+
+#: Start and goal closer than this (m) are refused: there is nothing to plan, and a
+#: planner would return a loop (or a zero-length path no wheel profile can time).
+MIN_START_GOAL_M = 1e-3
+#: Memory (bytes) per wheel-profile row budgeted by the resource check: the ten CSV
+#: columns plus the timing stage's working arrays, rounded up.
+_BYTES_PER_PROFILE_ROW = 256
 
 _UNIT_SCALE = {"m": 1.0, "cm": 0.01, "mm": 0.001}
 
@@ -43,6 +54,10 @@ class Circle:
 
     center_m: tuple[float, float]
     radius_m: float
+
+    def __post_init__(self):
+        object.__setattr__(self, "center_m", chk.point(self.center_m, "center_m"))
+        object.__setattr__(self, "radius_m", chk.positive(self.radius_m, "radius_m", limit=chk.MAX_COORD_M))
 
 
 @dataclass(frozen=True)
@@ -61,6 +76,31 @@ class MovingObstacle:
     speed_mps: float = 0.0
     heading_rad: float = 0.0
     track: tuple[tuple[float, float, float], ...] | None = None
+
+    def __post_init__(self):
+        set_ = lambda name, v: object.__setattr__(self, name, v)  # noqa: E731 (frozen)
+        set_("radius_m", chk.positive(self.radius_m, "radius_m", limit=chk.MAX_COORD_M))
+        if self.track is None:
+            if self.center_m is None:
+                raise FieldError("center_m", "give a center (with speed and heading) or a track")
+            set_("center_m", chk.point(self.center_m, "center_m"))
+            set_("speed_mps", chk.non_negative(self.speed_mps, "speed_mps", limit=chk.MAX_COORD_M))
+            set_("heading_rad", chk.real(self.heading_rad, "heading_rad", limit=chk.MAX_COORD_M))
+            return
+        if self.center_m is not None or self.speed_mps != 0.0:
+            raise FieldError("track", "give either track or center/speed/heading, not both")
+        if isinstance(self.track, (str, bytes, dict)) or not hasattr(self.track, "__len__") or not len(self.track):
+            raise FieldError("track", "must have at least one [t, x, y] row")
+        rows = []
+        for i, row in enumerate(self.track):
+            if isinstance(row, (str, bytes, dict)) or not hasattr(row, "__len__") or len(row) != 3:
+                raise FieldError(f"track[{i}]", "expected [t, x, y]")
+            t = chk.real(row[0], f"track[{i}][0]", limit=chk.MAX_COORD_M)
+            if rows and t <= rows[-1][0]:
+                raise FieldError(f"track[{i}][0]", f"times must increase, got {t:g} after {rows[-1][0]:g}")
+            xy = chk.point(row[1:], f"track[{i}][1:]")
+            rows.append((t, xy[0], xy[1]))
+        set_("track", tuple(rows))
 
     def position(self, t_s: float | np.ndarray) -> np.ndarray:
         """Centre position (m) at time(s) ``t_s``; shape ``(..., 2)``."""
@@ -116,6 +156,11 @@ class Robot:
     max_wheel_jerk_mps3: float = 5.0
     sample_time_s: float = 0.2
 
+    def __post_init__(self):
+        for name in ("wheel_radius_m", "wheel_base_m", "max_wheel_speed_mps", "max_wheel_accel_mps2",
+                     "max_wheel_jerk_mps3", "sample_time_s"):
+            object.__setattr__(self, name, chk.positive(getattr(self, name), name, limit=chk.MAX_COORD_M))
+
 
 @dataclass(frozen=True)
 class Scenario:
@@ -135,6 +180,24 @@ class Scenario:
     safety_distance_m: float = 0.75
     robot: Robot = field(default_factory=Robot)
     description: str = ""
+
+    def __post_init__(self):
+        set_ = lambda name, v: object.__setattr__(self, name, v)  # noqa: E731 (frozen)
+        if not isinstance(self.name, str) or not self.name:
+            raise FieldError("name", "expected a non-empty string")
+        if not isinstance(self.description, str):
+            raise FieldError("description", "expected a string")
+        set_("bounds_m", _bounds(self.bounds_m))
+        set_("start_m", chk.point(self.start_m, "start_m"))
+        set_("goal_m", chk.point(self.goal_m, "goal_m"))
+        set_("clearance_m", chk.non_negative(self.clearance_m, "clearance_m", limit=chk.MAX_COORD_M))
+        set_("safety_distance_m", chk.non_negative(self.safety_distance_m, "safety_distance_m",
+                                                   limit=chk.MAX_COORD_M))
+        set_("obstacles", _members(self.obstacles, Circle, "obstacles"))
+        set_("moving_obstacles", _members(self.moving_obstacles, MovingObstacle, "moving_obstacles"))
+        if not isinstance(self.robot, Robot):
+            raise FieldError("robot", f"expected a Robot, got {type(self.robot).__name__}")
+        _check_profile_memory(self)
 
     @cached_property
     def centers_m(self) -> np.ndarray:
@@ -159,6 +222,66 @@ class Scenario:
         return replace(self, **changes)
 
 
+def _bounds(value: Any) -> tuple[float, float, float, float]:
+    """(xmin, xmax, ymin, ymax), finite, ordered, of a sane extent (<= MAX_EXTENT_M)."""
+    if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__len__") or len(value) != 4:
+        raise FieldError("bounds_m", "expected (xmin, xmax, ymin, ymax)")
+    names = ("bounds_m.x[0]", "bounds_m.x[1]", "bounds_m.y[0]", "bounds_m.y[1]")
+    b = tuple(chk.real(v, n, limit=chk.MAX_COORD_M) for n, v in zip(names, value))
+    for axis, lo, hi in (("x", b[0], b[1]), ("y", b[2], b[3])):
+        if lo >= hi:
+            raise FieldError(f"bounds_m.{axis}", f"min must be < max, got [{lo:g}, {hi:g}]")
+        if hi - lo > chk.MAX_EXTENT_M:
+            raise FieldError(f"bounds_m.{axis}", f"extent {hi - lo:.3g} m exceeds {chk.MAX_EXTENT_M:g} m")
+    return b
+
+
+def _members(value: Any, cls: type, field: str) -> tuple:
+    if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__iter__"):
+        raise FieldError(field, f"expected a sequence of {cls.__name__}")
+    items = tuple(value)
+    for i, item in enumerate(items):
+        if not isinstance(item, cls):
+            raise FieldError(f"{field}[{i}]", f"expected a {cls.__name__}, got {type(item).__name__}")
+    return items
+
+
+def _check_profile_memory(scen: "Scenario") -> None:
+    """Refuse a sample time whose wheel profile cannot fit in memory, up front.
+
+    The profile has at least ``|goal - start| / max_wheel_speed / sample_time`` rows (the
+    robot's centre is never faster than its wheels), so this lower bound never refuses a
+    feasible request; it catches ``sample_time = 1e-9`` before any array is allocated.
+    """
+    r = scen.robot
+    rows = math.hypot(scen.goal_m[0] - scen.start_m[0], scen.goal_m[1] - scen.start_m[1]) \
+        / r.max_wheel_speed_mps / r.sample_time_s
+    chk.check_memory("robot.sample_time_s", rows * _BYTES_PER_PROFILE_ROW,
+                     f"sample time {r.sample_time_s:g} s: {rows:.3g} profile rows (start to goal at "
+                     f"{r.max_wheel_speed_mps:g} m/s)")
+
+
+def check_endpoints(scen: "Scenario") -> None:
+    """Refuse a scenario whose start or goal is outside the bounds, inside an inflated
+    obstacle, or at the start (closer than :data:`MIN_START_GOAL_M`): nothing to plan.
+
+    Called by the loader and by the planners; not by the constructor, because the
+    toolkit builds local scenarios whose endpoints are points of a path to certify.
+    """
+    for label in ("start", "goal"):
+        p = np.array(getattr(scen, f"{label}_m"))
+        if np.any(p < scen.lower_m) or np.any(p > scen.upper_m):
+            raise ScenarioError(f"{label}: [{p[0]:g}, {p[1]:g}] lies outside the bounds")
+        if len(scen.obstacles):
+            gap = np.hypot(*(scen.centers_m - p).T) - scen.inflated_radii_m
+            k = int(np.argmin(gap))
+            if gap[k] < 0:
+                raise ScenarioError(f"{label}: lies inside obstacles[{k}] inflated by the clearance")
+    d = math.hypot(scen.goal_m[0] - scen.start_m[0], scen.goal_m[1] - scen.start_m[1])
+    if d < MIN_START_GOAL_M:
+        raise ScenarioError(f"goal: {d:.3g} m from the start (at least {MIN_START_GOAL_M:g} m): nothing to plan")
+
+
 # ----------------------------------------------------------------------------- loading
 
 _TOP_KEYS = {
@@ -166,7 +289,7 @@ _TOP_KEYS = {
     "moving_obstacles", "safety_distance", "robot",
 }
 _REQUIRED = ("bounds", "start", "goal", "obstacles")
-# robot key -> (field name, is a length/speed that scales with units, default in SI)
+# robot key -> (field name, is a length/speed that scales with units)
 _ROBOT_KEYS = {
     "wheel_radius": ("wheel_radius_m", True),
     "wheel_base": ("wheel_base_m", True),
@@ -175,160 +298,146 @@ _ROBOT_KEYS = {
     "max_wheel_jerk": ("max_wheel_jerk_mps3", True),
     "sample_time": ("sample_time_s", False),
 }
+# constructor field -> JSON key, to name the file's field in the constructors' errors
+_JSON_NAMES = {
+    "center_m": "center", "radius_m": "radius", "speed_mps": "speed", "heading_rad": "heading",
+    "bounds_m": "bounds", "bounds_m.x": "bounds.x", "bounds_m.y": "bounds.y", "start_m": "start",
+    "goal_m": "goal", "clearance_m": "clearance", "safety_distance_m": "safety_distance",
+    "robot.sample_time_s": "robot.sample_time",
+    **{f: k for k, (f, _) in _ROBOT_KEYS.items()},
+}
 
 
-def _number(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{where}: expected a number, got {json.dumps(value)[:40]}")
-    if not math.isfinite(value):
-        raise ScenarioError(f"{where}: must be finite, got {value}")
-    return float(value)
+def _json_name(field_name: str) -> str:
+    head, sep, rest = field_name.partition("[")
+    return _JSON_NAMES.get(head, head) + sep + rest
+
+
+def _build(cls, where: str, **kwargs):
+    """``cls(**kwargs)``, its :class:`FieldError` re-worded with the file's field path."""
+    try:
+        return cls(**kwargs)
+    except FieldError as exc:
+        prefix = f"{where}." if where else ""
+        raise ScenarioError(f"{prefix}{_json_name(exc.field)}: {exc.problem}") from None
+
+
+def _number(value: Any, where: str, scale: float = 1.0) -> float:
+    """A JSON number (not a bool) times ``scale``; the constructors check its range."""
+    try:
+        return chk.real(value, where) * scale
+    except FieldError as exc:
+        raise ScenarioError(str(exc)) from None
 
 
 def _point(value: Any, where: str, scale: float) -> tuple[float, float]:
-    if not isinstance(value, (list, tuple)) or len(value) != 2:
-        raise ScenarioError(f"{where}: expected [x, y], got {json.dumps(value)[:40]}")
-    return (_number(value[0], f"{where}[0]") * scale, _number(value[1], f"{where}[1]") * scale)
-
-
-def _positive(value: Any, where: str, scale: float = 1.0) -> float:
-    v = _number(value, where)
-    if v <= 0:
-        raise ScenarioError(f"{where}: must be > 0, got {v}")
-    return v * scale
+    if not isinstance(value, list) or len(value) != 2:
+        raise ScenarioError(f"{where}: expected [x, y], got {chk.safe_text(json.dumps(value), 40)}")
+    return (_number(value[0], f"{where}[0]", scale), _number(value[1], f"{where}[1]", scale))
 
 
 def _object(value: Any, where: str, allowed: set[str], required: tuple[str, ...] = ()) -> dict:
     """Check a JSON object's keys; ``where`` is its field path ("" for the top level)."""
     if not isinstance(value, dict):
-        raise ScenarioError(f"{where or 'scenario'}: expected an object, got {type(value).__name__}")
+        raise ScenarioError(f"{where or 'scenario'}: expected an object, got {_json_type(value)}")
     prefix = f"{where}." if where else ""
-    unknown = sorted(set(value) - allowed)
+    unknown = sorted(set(value) - allowed, key=str)
     if unknown:
-        raise ScenarioError(f"{prefix}{unknown[0]}: unknown key (allowed: {', '.join(sorted(allowed))})")
+        raise ScenarioError(f"{prefix}{chk.safe_text(unknown[0], 40)}: unknown key "
+                            f"(allowed: {', '.join(sorted(allowed))})")
     for key in required:
         if key not in value:
             raise ScenarioError(f"{prefix}{key}: missing required key")
     return value
 
 
+def _json_type(value: Any) -> str:
+    return {dict: "an object", list: "a list", str: "a string", bool: "a boolean", type(None): "null",
+            int: "a number", float: "a number"}.get(type(value), type(value).__name__)
+
+
 def _list(value: Any, where: str) -> list:
     if not isinstance(value, list):
-        raise ScenarioError(f"{where}: expected a list, got {type(value).__name__}")
+        raise ScenarioError(f"{where}: expected a list, got {_json_type(value)}")
     return value
 
 
 def _moving(value: Any, where: str, scale: float) -> MovingObstacle:
     d = _object(value, where, {"center", "radius", "speed", "heading", "track"}, ("radius",))
-    radius = _positive(d["radius"], f"{where}.radius", scale)
+    radius = _number(d["radius"], f"{where}.radius", scale)
     if "track" in d:
         if any(k in d for k in ("center", "speed", "heading")):
             raise ScenarioError(f"{where}.track: give either track or center/speed/heading, not both")
-        rows = _list(d["track"], f"{where}.track")
-        if not rows:
-            raise ScenarioError(f"{where}.track: must have at least one [t, x, y] row")
-        track = []
-        for i, row in enumerate(rows):
+        rows = []
+        for i, row in enumerate(_list(d["track"], f"{where}.track")):
             w = f"{where}.track[{i}]"
-            if not isinstance(row, (list, tuple)) or len(row) != 3:
+            if not isinstance(row, list) or len(row) != 3:
                 raise ScenarioError(f"{w}: expected [t, x, y]")
-            t = _number(row[0], f"{w}[0]")
-            if track and t <= track[-1][0]:
-                raise ScenarioError(f"{w}[0]: times must increase, got {t} after {track[-1][0]}")
-            track.append((t, _number(row[1], f"{w}[1]") * scale, _number(row[2], f"{w}[2]") * scale))
-        return MovingObstacle(radius_m=radius, track=tuple(track))
+            rows.append((_number(row[0], f"{w}[0]"), _number(row[1], f"{w}[1]", scale),
+                         _number(row[2], f"{w}[2]", scale)))
+        return _build(MovingObstacle, where, radius_m=radius, track=tuple(rows))
     for key in ("center", "speed", "heading"):
         if key not in d:
             raise ScenarioError(f"{where}.{key}: missing required key (or give a track)")
-    speed = _number(d["speed"], f"{where}.speed")
-    if speed < 0:
-        raise ScenarioError(f"{where}.speed: must be >= 0, got {speed}")
-    return MovingObstacle(
-        radius_m=radius,
-        center_m=_point(d["center"], f"{where}.center", scale),
-        speed_mps=speed * scale,
-        heading_rad=_number(d["heading"], f"{where}.heading"),
-    )
+    return _build(MovingObstacle, where, radius_m=radius, center_m=_point(d["center"], f"{where}.center", scale),
+                  speed_mps=_number(d["speed"], f"{where}.speed", scale),
+                  heading_rad=_number(d["heading"], f"{where}.heading"))
+
+
+def _pair(value: Any, where: str, scale: float) -> tuple[float, float]:
+    if not isinstance(value, list) or len(value) != 2:
+        raise ScenarioError(f"{where}: expected [min, max], got {chk.safe_text(json.dumps(value), 40)}")
+    return (_number(value[0], f"{where}[0]", scale), _number(value[1], f"{where}[1]", scale))
 
 
 def scenario_from_dict(data: Any, default_name: str = "scenario") -> Scenario:
-    """Build and validate a :class:`Scenario` from the JSON contract (any units)."""
+    """Build and validate a :class:`Scenario` from the JSON contract (any units).
+
+    The loader checks the file's shape (keys, types) and converts units; the values are
+    checked by the constructors (one set of rules), their errors re-worded with the
+    file's field names. Raises :class:`ScenarioError` naming the field, in one line.
+    """
     d = _object(data, "", _TOP_KEYS, _REQUIRED)
     units = d.get("units", "m")
-    if units not in _UNIT_SCALE:
-        raise ScenarioError(f"units: expected one of {sorted(_UNIT_SCALE)}, got {json.dumps(units)[:40]}")
+    if not isinstance(units, str) or units not in _UNIT_SCALE:
+        raise ScenarioError(f"units: expected one of {sorted(_UNIT_SCALE)}, got "
+                            f"{chk.safe_text(json.dumps(units), 40)}")
     s = _UNIT_SCALE[units]
-    name = d.get("name", default_name)
-    if not isinstance(name, str) or not name:
-        raise ScenarioError("name: expected a non-empty string")
-    description = d.get("description", "")
-    if not isinstance(description, str):
-        raise ScenarioError("description: expected a string")
-
     b = _object(d["bounds"], "bounds", {"x", "y"}, ("x", "y"))
-    bx = _list(b["x"], "bounds.x")
-    by = _list(b["y"], "bounds.y")
-    if len(bx) != 2 or len(by) != 2:
-        raise ScenarioError("bounds: x and y must each be [min, max]")
-    xmin, xmax = (_number(v, f"bounds.x[{i}]") * s for i, v in enumerate(bx))
-    ymin, ymax = (_number(v, f"bounds.y[{i}]") * s for i, v in enumerate(by))
-    if xmin >= xmax:
-        raise ScenarioError(f"bounds.x: min must be < max, got [{bx[0]}, {bx[1]}]")
-    if ymin >= ymax:
-        raise ScenarioError(f"bounds.y: min must be < max, got [{by[0]}, {by[1]}]")
-
-    clearance = _number(d.get("clearance", 0), "clearance") * s
-    if clearance < 0:
-        raise ScenarioError(f"clearance: must be >= 0, got {d['clearance']}")
     obstacles = []
     for i, o in enumerate(_list(d["obstacles"], "obstacles")):
         w = f"obstacles[{i}]"
         od = _object(o, w, {"center", "radius"}, ("center", "radius"))
-        obstacles.append(Circle(_point(od["center"], f"{w}.center", s), _positive(od["radius"], f"{w}.radius", s)))
+        obstacles.append(_build(Circle, w, center_m=_point(od["center"], f"{w}.center", s),
+                                radius_m=_number(od["radius"], f"{w}.radius", s)))
     moving = tuple(_moving(o, f"moving_obstacles[{i}]", s)
                    for i, o in enumerate(_list(d.get("moving_obstacles", []), "moving_obstacles")))
-    safety = _number(d.get("safety_distance", 0.75 / s), "safety_distance") * s
-    if safety < 0:
-        raise ScenarioError(f"safety_distance: must be >= 0, got {d['safety_distance']}")
-
-    robot_kwargs = {}
     rd = _object(d.get("robot", {}), "robot", set(_ROBOT_KEYS))
-    for key, (fname, scales) in _ROBOT_KEYS.items():
-        if key in rd:
-            robot_kwargs[fname] = _positive(rd[key], f"robot.{key}", s if scales else 1.0)
-    robot = Robot(**robot_kwargs)
-
-    scen = Scenario(
-        name=name, bounds_m=(xmin, xmax, ymin, ymax),
+    robot = _build(Robot, "robot", **{fname: _number(rd[key], f"robot.{key}", s if scales else 1.0)
+                                      for key, (fname, scales) in _ROBOT_KEYS.items() if key in rd})
+    scen = _build(
+        Scenario, "",
+        name=d.get("name", default_name), description=d.get("description", ""),
+        bounds_m=(*_pair(b["x"], "bounds.x", s), *_pair(b["y"], "bounds.y", s)),
         start_m=_point(d["start"], "start", s), goal_m=_point(d["goal"], "goal", s),
-        obstacles=tuple(obstacles), clearance_m=clearance, moving_obstacles=moving,
-        safety_distance_m=safety, robot=robot, description=description,
+        obstacles=tuple(obstacles), clearance_m=_number(d.get("clearance", 0), "clearance", s),
+        moving_obstacles=moving, safety_distance_m=_number(d.get("safety_distance", 0.75 / s), "safety_distance", s),
+        robot=robot,
     )
-    for label in ("start", "goal"):
-        p = np.array(getattr(scen, f"{label}_m"))
-        if np.any(p < scen.lower_m) or np.any(p > scen.upper_m):
-            raise ScenarioError(f"{label}: {list(d[label])} lies outside the bounds")
-        if len(obstacles):
-            gap = np.hypot(*(scen.centers_m - p).T) - scen.inflated_radii_m
-            k = int(np.argmin(gap))
-            if gap[k] < 0:
-                raise ScenarioError(f"{label}: lies inside obstacles[{k}] inflated by the clearance")
+    check_endpoints(scen)
     return scen
 
 
 def load_scenario(path: str | os.PathLike) -> Scenario:
-    """Load a scenario JSON file; raises :class:`ScenarioError` naming the problem."""
+    """Load a scenario JSON file (strict JSON: no duplicate keys, NaN or Infinity);
+    raises :class:`ScenarioError` naming the file and the problem."""
+    from ._io import read_json
+
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ScenarioError(f"{p}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{p}: cannot read ({exc.__class__.__name__})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ScenarioError(f"{p}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+        data = read_json(p, "scenario")
+    except InputError as exc:
+        raise ScenarioError(str(exc)) from None
     return scenario_from_dict(data, default_name=p.stem)
 
 
