@@ -18,6 +18,7 @@ def run_cli(*args):
 
 
 def test_plan_writes_contract_json(write_json, tmp_path):
+    (tmp_path / "res").mkdir()
     out = tmp_path / "res" / "plan.json"
     png = tmp_path / "plan.png"
     code = main(["plan", str(write_json(ONE)), "--algorithm", "pso", "--seed", "1", "--pop", "20", "--iters", "30",

@@ -55,9 +55,9 @@ def check_output(path: str | os.PathLike | None, option: str = "--out") -> None:
     """Refuse, before any work, an output ``path`` that cannot be written.
 
     ``None`` (option not given) and ``-`` (stdout) pass. The path must not be empty or a
-    directory; an existing non-regular file (device, FIFO) must be writable; otherwise the
-    nearest existing ancestor must be a writable directory (missing folders in between
-    are created at write time). Raises :class:`OutputError` naming ``option`` and the path.
+    directory; an existing non-regular file (device, FIFO) must be writable; otherwise its
+    directory must exist and be writable (a typo in a folder name is an error, not a new
+    folder). Raises :class:`OutputError` naming ``option`` and the path.
     """
     if path is None:
         return
@@ -81,7 +81,9 @@ def check_output(path: str | os.PathLike | None, option: str = "--out") -> None:
         return
     if st is not None and not os.access(real, os.W_OK):
         raise OutputError(f"{option}: {text}: not writable (permission denied)")
-    folder = _existing_ancestor(real)
+    folder = real.parent
+    if not folder.exists():
+        raise OutputError(f"{option}: {text}: directory {folder} does not exist")
     if not folder.is_dir():
         raise OutputError(f"{option}: {text}: {folder} is not a directory")
     if not os.access(folder, os.W_OK | os.X_OK):

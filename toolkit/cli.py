@@ -56,6 +56,21 @@ def _seed(text: str) -> int:
     return v
 
 
+#: the range of ``run_avoidance(cruise_fraction=...)``, checked when the line is parsed
+CRUISE_RANGE = (0.05, 1.0)
+
+
+def _cruise_fraction(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    lo, hi = CRUISE_RANGE
+    if not lo <= v <= hi:  # also refuses nan
+        raise argparse.ArgumentTypeError(f"must be in [{lo:g}, {hi:g}], got {text}")
+    return v
+
+
 # ----------------------------------------------------------------------------- commands
 
 
@@ -117,30 +132,28 @@ def cmd_exact(args) -> int:
 
 def _path_from_result(path: str, scen):
     """The path to time from a plan or exact result JSON: the refined path when valid."""
-    import json
-
     import numpy as np
 
+    from ._checks import FieldError, point
+    from ._io import read_json
     from .geometry import certify
 
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise UsageError(f"path-toolkit profile: {path}: no such file") from None
-    except (OSError, ValueError) as exc:
-        raise UsageError(f"path-toolkit profile: {path}: not a readable JSON result ({exc.__class__.__name__})") \
-            from None
+    data = read_json(path, "plan or exact result")
     if not isinstance(data, dict) or "path_m" not in data:
         raise UsageError(f"path-toolkit profile: {path}: path_m: missing (expected a plan or exact result)")
     ref = data.get("refined")
-    key, raw = ("refined.path_m", ref["path_m"]) if isinstance(ref, dict) and ref.get("refined") \
-        and ref.get("valid") else ("path_m", data["path_m"])
-    try:
-        p = np.array(raw, dtype=float)
-    except (TypeError, ValueError):
-        raise UsageError(f"path-toolkit profile: {path}: {key}: expected a list of [x, y] points") from None
-    if p.ndim != 2 or p.shape[1] != 2 or len(p) < 2:
+    if ref is not None and not isinstance(ref, dict):
+        raise UsageError(f"path-toolkit profile: {path}: refined: expected an object")
+    use_refined = isinstance(ref, dict) and ref.get("refined") is True and ref.get("valid") is True
+    if use_refined and "path_m" not in ref:
+        raise UsageError(f"path-toolkit profile: {path}: refined.path_m: missing")
+    key, raw = ("refined.path_m", ref["path_m"]) if use_refined else ("path_m", data["path_m"])
+    if not isinstance(raw, list) or len(raw) < 2:
         raise UsageError(f"path-toolkit profile: {path}: {key}: expected a list of at least two [x, y] points")
+    try:
+        p = np.array([point(q, f"{key}[{i}]") for i, q in enumerate(raw)], dtype=float)
+    except FieldError as exc:
+        raise UsageError(f"path-toolkit profile: {path}: {exc}") from None
     cert = certify(p, scen)
     if not cert.valid:
         raise UsageError(f"path-toolkit profile: {path}: {key} is not a valid path of {scen.name}: {cert.reason}")
@@ -310,7 +323,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="change speed (QP), re-optimise locally (CasADi), or the cheaper feasible one")
     q.add_argument("--from", dest="from_result", metavar="RESULT.json",
                    help="plan or exact result to drive (default: plan with hgamcpso and refine first)")
-    q.add_argument("--cruise", type=float, default=0.7,
+    q.add_argument("--cruise", type=_cruise_fraction, default=0.7,
                    help="nominal speed as a fraction of the wheel limits (default 0.7: headroom to speed up)")
     q.add_argument("--no-evade", action="store_true",
                    help="the paper's two methods only: no evasive manoeuvre to a refuge off the path")

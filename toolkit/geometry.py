@@ -109,7 +109,8 @@ def certify(path: np.ndarray, scenario: Scenario, tol_m: float = CERT_TOL_M) -> 
     in_bounds = bool(np.all(p >= lo - tol_m) and np.all(p <= hi + tol_m))
     reasons = []
     if len(scenario.obstacles):
-        gaps = polyline_point_distance(p, scenario.centers_m) - scenario.inflated_radii_m
+        with np.errstate(over="ignore", invalid="ignore"):
+            gaps = polyline_point_distance(p, scenario.centers_m) - scenario.inflated_radii_m
         if not np.all(np.isfinite(gaps)):  # overflow in the squares: never a pass
             k = int(np.argmin(np.isfinite(gaps)))
             min_clear, closest = float("nan"), k

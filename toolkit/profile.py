@@ -34,6 +34,7 @@ from .kinematics import (
     track_arcs,
     wheel_speeds_to_rates,
 )
+from .errors import InputError
 from .scenario import Robot, Scenario
 from .timing import (
     Curve,
@@ -545,8 +546,16 @@ def make_profile(path_m, scenario: Scenario, method: str = "toppra", **opts):
     try:
         fn = METHODS[method]
     except (KeyError, TypeError):
-        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}") from None
-    return fn(path_m, scenario, **opts)
+        raise InputError(f"method: must be one of {', '.join(METHODS)}, got {method!r}") from None
+    if not isinstance(scenario, Scenario):
+        raise InputError(f"scenario: expected a Scenario, got {type(scenario).__name__}")
+    try:
+        p = np.asarray(path_m, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError("path_m: expected an (N >= 2, 2) array of numbers (m)") from None
+    if p.ndim != 2 or p.shape[1] != 2 or len(p) < 2 or not np.all(np.isfinite(p)):
+        raise InputError(f"path_m: expected a finite (N >= 2, 2) array (m), got shape {p.shape}")
+    return fn(p, scenario, **opts)
 
 
 def write_profile_csv(profile: WheelProfile, path) -> None:
