@@ -4,6 +4,8 @@ import os
 
 import numpy as np
 import pytest
+
+from toolkit.errors import InputError
 from profile_scenes import paper_like, wrap_scene
 
 from toolkit.export import PROFILE_CSV_HEADER, ProfileCSVError, read_profile_csv, write_profile_csv
@@ -85,7 +87,7 @@ def test_atomic_write_leaves_no_file_on_failure(profiles, tmp_path, monkeypatch)
         raise OSError("disk full")
 
     monkeypatch.setattr(os, "replace", boom)
-    with pytest.raises(OSError):
+    with pytest.raises(InputError, match="out.csv: cannot write"):  # an OutputError naming the path
         write_profile_csv(prof, f)
     assert not f.exists()
     assert list(tmp_path.iterdir()) == []  # no temporary file left either
@@ -94,7 +96,7 @@ def test_atomic_write_leaves_no_file_on_failure(profiles, tmp_path, monkeypatch)
     write_profile_csv(prof, f)
     before = f.read_text()
     monkeypatch.setattr(os, "replace", boom)
-    with pytest.raises(OSError):
+    with pytest.raises(InputError, match="out.csv: cannot write"):  # an OutputError naming the path
         write_profile_csv(prof, f)
     assert f.read_text() == before and len(list(tmp_path.iterdir())) == 1
     with pytest.raises(ValueError):

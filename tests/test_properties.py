@@ -41,6 +41,8 @@ N_PYTHON = max(N_CASES // 4, 50)
 #: share (%) of profile / avoid cases given their scenario's exact path (a full run,
 #: 0.1-0.3 s for profile, ~1 s for avoid); the others get a broken or foreign path
 PROFILE_EXACT_PCT = 8
+#: share (%) of study cases left runnable (a study run costs ~0.1 s)
+STUDY_RUNNABLE_PCT = 25
 AVOID_EXACT_PCT = 3
 
 
@@ -244,15 +246,33 @@ def mutated(draw, base: dict | None = None) -> str:
     return text
 
 
+FATAL = [("bounds", "x"), ("start", None), ("obstacles", {}), ("robot", {"sample_time": 0}),
+         ("clearance", "0.1"), ("units", ["m"]), ("goal", [1e308, 0]), ("name", "")]
+
+
 @st.composite
-def scenario_text(draw, moving: bool = False) -> str:
-    """One of: a generated scenario, a mutation of the base, a mutation of a generated one."""
+def scenario_text(draw, moving: bool = False, runnable_pct: int = 100) -> str:
+    """One of: a generated scenario, a mutation of the base, a mutation of a generated one.
+
+    Outside a ``runnable_pct`` % band one fatal change is added on top, so that a command
+    whose valid runs are slow runs few of them (the other mutations still precede it).
+    """
     kind = draw(st.integers(0, 9))
     if kind < 3:
-        return json.dumps(draw(scenarios(moving=moving)))
-    if kind < 8:
-        return draw(mutated(BASE))
-    return draw(mutated())
+        text = json.dumps(draw(scenarios(moving=moving)))
+    elif kind < 8:
+        text = draw(mutated(BASE))
+    else:
+        text = draw(mutated())
+    band = draw(st.integers(0, 99))
+    if 40 <= band < 40 + runnable_pct or runnable_pct >= 100:
+        return text
+    d = parsed(text)
+    if d is None:
+        return text
+    key, value = draw(st.sampled_from(FATAL))
+    d[key] = value
+    return json.dumps(d)
 
 
 def parsed(text: str):
@@ -376,7 +396,8 @@ def test_avoid_is_clean_and_safe_means_safe(data, strategy, cruise):
 
 
 @cli_settings(N_CASES)
-@given(text=scenario_text(), seeds=st.sampled_from(["1", "0"]), workers=st.sampled_from(["1", "0"]))
+@given(text=scenario_text(runnable_pct=STUDY_RUNNABLE_PCT), seeds=st.sampled_from(["1", "0"]),
+       workers=st.sampled_from(["1", "0"]))
 def test_study_is_clean(text, seeds, workers):
     f = write("study.json", text)
     clean("study.csv")
@@ -384,8 +405,11 @@ def test_study_is_clean(text, seeds, workers):
                        "--workers", workers, "--out", WORK / "study.csv")
     assert_clean(code, err)
     if code == 0:
-        lines = (WORK / "study.csv").read_text().splitlines()
-        assert len(lines) == 2 and "valid" in lines[0].split(",")
+        import csv
+
+        with open(WORK / "study.csv", newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        assert len(rows) == 1 and rows[0]["valid"] == "True"
 
 
 _HAS_SCENARIOS = "scenarios" in build_parser()._subparsers._group_actions[0].choices

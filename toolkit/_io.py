@@ -51,6 +51,21 @@ def _existing_ancestor(p: Path) -> Path:
     return parent
 
 
+def _resolve(text: str, where: str) -> tuple[Path, os.stat_result | None]:
+    """The real path behind ``text`` (a symlink writes its target) and its stat (None when
+    it does not exist yet); a directory or an unreadable path is an :class:`OutputError`."""
+    real = Path(os.path.realpath(text))
+    try:
+        st = os.stat(real)
+    except FileNotFoundError:
+        return real, None
+    except OSError as exc:
+        raise OutputError(f"{where}: {_why(exc)}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise OutputError(f"{where}: is a directory")
+    return real, st
+
+
 def check_output(path: str | os.PathLike | None, option: str = "--out") -> None:
     """Refuse, before any work, an output ``path`` that cannot be written.
 
@@ -66,15 +81,7 @@ def check_output(path: str | os.PathLike | None, option: str = "--out") -> None:
         raise OutputError(f"{option}: empty path")
     if text == "-":
         return
-    real = Path(os.path.realpath(text))
-    try:
-        st = os.stat(real)
-    except FileNotFoundError:
-        st = None
-    except OSError as exc:
-        raise OutputError(f"{option}: {text}: {_why(exc)}") from None
-    if st is not None and stat.S_ISDIR(st.st_mode):
-        raise OutputError(f"{option}: {text}: is a directory")
+    real, st = _resolve(text, f"{option}: {text}")
     if st is not None and not stat.S_ISREG(st.st_mode):
         if not os.access(real, os.W_OK):
             raise OutputError(f"{option}: {text}: not writable")
@@ -168,15 +175,7 @@ def write_bytes(path: str | os.PathLike, data: bytes) -> None:
         except OSError as exc:
             raise OutputError(f"-: cannot write to stdout ({_why(exc)})") from None
         return
-    real = Path(os.path.realpath(shown))  # a symlink writes its target
-    try:
-        st = os.stat(real)
-    except FileNotFoundError:
-        st = None
-    except OSError as exc:
-        raise OutputError(f"{shown}: cannot write ({_why(exc)})") from None
-    if st is not None and stat.S_ISDIR(st.st_mode):
-        raise OutputError(f"{shown}: is a directory")
+    real, st = _resolve(shown, shown)
     if st is not None and not stat.S_ISREG(st.st_mode):
         _write_direct(real, data, shown)
     else:

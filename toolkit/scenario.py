@@ -468,7 +468,7 @@ def scenario_to_dict(scen: Scenario) -> dict:
 
 
 def save_scenario(scen: Scenario, path: str | os.PathLike) -> None:
-    """Write ``scen`` as JSON (metres), atomically."""
-    from .export import write_text_atomic
+    """Write ``scen`` as strict JSON (metres), safely (atomically for a regular file)."""
+    from ._io import write_json
 
-    write_text_atomic(path, json.dumps(scenario_to_dict(scen), indent=2) + "\n")
+    write_json(path, scenario_to_dict(scen))
