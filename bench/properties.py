@@ -23,7 +23,9 @@ def main() -> int:
     ap.add_argument("--profile", default="nightly", choices=("quick", "ci", "nightly"))
     ap.add_argument("-k", default=None, help="pytest -k expression (one command, say)")
     args = ap.parse_args()
-    env = dict(os.environ, HYPOTHESIS_PROFILE=args.profile)
+    # test this checkout (an editable install elsewhere must not shadow it)
+    path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
+    env = dict(os.environ, HYPOTHESIS_PROFILE=args.profile, PYTHONPATH=path)
     cmd = [sys.executable, "-m", "pytest", "-q", "-s", "-p", "no:cacheprovider", "tests/test_properties.py"]
     if args.k:
         cmd += ["-k", args.k]

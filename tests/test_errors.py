@@ -316,3 +316,12 @@ def test_make_profile_arguments_are_input_errors():
                                ([[1, 5], [9, 5]], "one.json", "toppra"), ([[1, 5], [9, 5]], sc, "bezier")]:
         with pytest.raises(InputError):
             make_profile(path, scen, method)
+
+
+def test_profile_csv_reader_rejects_non_finite(tmp_path):
+    from toolkit.export import PROFILE_CSV_HEADER, read_profile_csv
+
+    f = tmp_path / "p.csv"
+    f.write_text(PROFILE_CSV_HEADER + "\n" + ",".join(["0"] * 10) + "\n" + ",".join(["0.2"] + ["nan"] * 9) + "\n")
+    with pytest.raises(InputError, match="line 3: not a finite number"):
+        read_profile_csv(f)

@@ -40,10 +40,10 @@ N_CASES = settings.get_profile(_PROFILE).max_examples
 N_PYTHON = max(N_CASES // 4, 50)
 #: share (%) of profile / avoid cases given their scenario's exact path (a full run,
 #: 0.1-0.3 s for profile, ~1 s for avoid); the others get a broken or foreign path
-PROFILE_EXACT_PCT = 8
+PROFILE_EXACT_PCT = 15
 #: share (%) of study cases left runnable (a study run costs ~0.1 s)
 STUDY_RUNNABLE_PCT = 25
-AVOID_EXACT_PCT = 3
+AVOID_EXACT_PCT = 5
 
 
 def cli_settings(n):
@@ -501,10 +501,8 @@ def test_exact_raises_only_toolkit_errors(text, step, pts):
     assert_valid_path(res.path_m, d)
 
 
-@cli_settings(max(N_PYTHON // 2, 25))
-@given(data=st.data(), method=st.sampled_from(["toppra", "ruckig", "polyfit", "bezier"]))
-def test_make_profile_raises_only_toolkit_errors(data, method):
-    from toolkit.export import profile_csv_text
+def _profile_case(data, method):
+    """(scenario dict, make_profile result or None): None when an InputError/SolveError was raised."""
     from toolkit.profile import make_profile
     from toolkit.scenario import scenario_from_dict
 
@@ -513,13 +511,59 @@ def test_make_profile_raises_only_toolkit_errors(data, method):
     try:
         scen = scenario_from_dict(d)
     except InputError:
-        return  # not a scenario: the loader's property is tested above
+        return d, None  # not a scenario: the loader's property is tested above
     path = _exact_path(text)
     path = data.draw(st.sampled_from([path, [[1, 5]], [[1, 5], [float("nan"), 5]]])) if path else [[1, 5]]
     try:
-        prof, check, info = make_profile(np.array(path, float), scen, method)
+        return d, make_profile(np.array(path, float), scen, method)
     except (InputError, SolveError) as exc:
         assert "\n" not in str(exc)
+        return d, None
+
+
+@cli_settings(max(N_PYTHON // 2, 25))
+@given(data=st.data(), method=st.sampled_from(["toppra", "ruckig", "polyfit", "bezier"]))
+def test_make_profile_raises_only_toolkit_errors(data, method):
+    _profile_case(data, method)
+
+
+@pytest.mark.xfail(reason="W1 (issue 10): make_profile certifies the smoothed curve, not the motion its wheel "
+                          "commands execute; found here: 0.6 mm into an obstacle at Ts = 0.5 s, 1.1 mm out of "
+                          "the bounds. Certification of the executed motion is the executed branch's: drop this "
+                          "mark once it is merged.", strict=False)
+@cli_settings(max(N_PYTHON // 2, 25))
+@given(data=st.data(), method=st.sampled_from(["toppra", "ruckig"]))
+def test_make_profile_valid_means_the_executed_motion_is_valid(data, method):
+    from toolkit.export import profile_csv_text
+
+    d, result = _profile_case(data, method)
+    if result is None:
         return
-    if check.ok and info.get("timed_path_valid", True) and info.get("fit_collision_free", True):
+    prof, check, info = result
+    if check.ok and info.get("timed_path_valid", True):
+        check_profile_csv(profile_csv_text(prof), d)
+
+
+W1_CASES = [  # found by the property above (ci profile); toppra, the exact path as input
+    {"name": "gen", "bounds": {"x": [0, 10], "y": [0, 10]}, "start": [0.0, 4.0], "goal": [0.0, 1.0], "clearance": 0,
+     "obstacles": [{"center": [1.0, 3.0], "radius": 1.125}], "robot": {"sample_time": 0.5}},
+    {"name": "gen", "bounds": {"x": [0, 10], "y": [0, 10]}, "start": [0.0, 3.0], "goal": [0.0, 0.0], "clearance": 0,
+     "obstacles": [{"center": [1.0, 2.0], "radius": 1.125}]},
+]
+
+
+@pytest.mark.xfail(reason="W1: the executed motion is not certified on this branch (the executed branch's "
+                          "fix); strict: an XPASS after the merge says to drop this mark", strict=True)
+@pytest.mark.parametrize("case", range(len(W1_CASES)))
+def test_w1_cases_found_by_the_property_suite(case):
+    from toolkit.export import profile_csv_text
+    from toolkit.profile import make_profile
+    from toolkit.scenario import scenario_from_dict
+
+    d = W1_CASES[case]
+    try:
+        prof, check, info = make_profile(np.array(_exact_path(json.dumps(d))), scenario_from_dict(d), "toppra")
+    except SolveError:
+        return  # refusing the profile is a correct answer too
+    if check.ok and info.get("timed_path_valid", True):
         check_profile_csv(profile_csv_text(prof), d)

@@ -1,11 +1,12 @@
 """Writing results: atomic file writes, the plan-result JSON, the wheel-profile CSV."""
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
 from ._io import check_output, write_json, write_text
-from .errors import InputError
+from .errors import InputError, SolveError
 
 __all__ = ["write_text_atomic", "write_json_atomic", "check_output"]
 
@@ -41,11 +42,11 @@ def profile_csv_text(profile) -> str:
     from .profile import PROFILE_COLUMNS, WheelProfile
 
     if not isinstance(profile, WheelProfile):
-        raise ValueError(f"expected a WheelProfile, got {type(profile).__name__}")
+        raise InputError(f"profile: expected a WheelProfile, got {type(profile).__name__}")
     assert ",".join(PROFILE_COLUMNS) == PROFILE_CSV_HEADER
     rows = profile.as_array()
     if not np.all(np.isfinite(rows)):
-        raise ValueError("profile has non-finite values")
+        raise SolveError("the wheel profile has non-finite values: nothing written")
     lines = [PROFILE_CSV_HEADER]
     lines.extend(",".join(f"{v:.12g}" for v in row) for row in rows)
     return "\n".join(lines) + "\n"
@@ -83,9 +84,12 @@ def read_profile_csv(path: str | os.PathLike):
         if len(parts) != n_col:
             raise ProfileCSVError(f"{p}: line {i}: expected {n_col} values, got {len(parts)}")
         try:
-            rows.append([float(x) for x in parts])
+            values = [float(x) for x in parts]
         except ValueError:
             raise ProfileCSVError(f"{p}: line {i}: not a number") from None
+        if not all(math.isfinite(v) for v in values):
+            raise ProfileCSVError(f"{p}: line {i}: not a finite number")
+        rows.append(values)
     if not rows:
         raise ProfileCSVError(f"{p}: no data rows")
     try:
