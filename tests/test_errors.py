@@ -146,6 +146,9 @@ def test_symlink_writes_its_target_and_stays_a_link(tmp_path):
 
 
 def test_devices_are_written_directly_and_stay_devices(capsys):
+    for dev in ("/dev/null", "/dev/full"):  # a shared machine: another process may have replaced one
+        if not stat.S_ISCHR(os.stat(dev).st_mode):
+            pytest.skip(f"{dev} is not a character device on this machine")
     assert main(["exact", SPARSE, "--out", "/dev/null"]) == 0
     assert stat.S_ISCHR(os.stat("/dev/null").st_mode)
     # a write error (ENOSPC) is exit 2, one line naming the user's path; the device stays

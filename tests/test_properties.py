@@ -26,6 +26,7 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from toolkit import _io  # noqa: F401 - the safe writer: without it, "--out /dev/null" would replace the device
 from toolkit.cli import build_parser, main
 from toolkit.errors import InputError, SolveError
 
