@@ -171,11 +171,22 @@ def test_fifo_reader_gets_every_byte(tmp_path):
     assert stat.S_ISFIFO(os.stat(fifo).st_mode)
 
 
-def test_dash_writes_strict_json_to_stdout(capsys):
+def test_dash_writes_strict_json_to_stdout_alone(capsys):
     assert main(["exact", SPARSE, "--out", "-"]) == 0
-    out = capsys.readouterr().out
-    d = json.loads(out[out.index("{"):])
-    assert d["valid"] is True
+    cap = capsys.readouterr()
+    assert json.loads(cap.out)["valid"] is True  # stdout holds the JSON alone
+    assert "exact shortest path" in cap.err  # the summary line moved to stderr
+    assert main(["avoid", "data/paper_experiment2.json", "--csv", "-", "--out", "-"]) == 2
+    assert "both write to stdout" in one_line(capsys.readouterr().err)
+
+
+def test_dash_through_a_pipe(tmp_path):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "toolkit.cli", "exact", SPARSE, "--out", "-"], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0 and json.loads(r.stdout)["valid"] is True and "exact shortest path" in r.stderr
 
 
 def test_sigterm_during_a_write_leaves_no_temp_file(tmp_path, monkeypatch, capsys):

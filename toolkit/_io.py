@@ -165,13 +165,15 @@ def write_bytes(path: str | os.PathLike, data: bytes) -> None:
     if shown == "-":
         try:
             sys.stdout.flush()
-            out = getattr(sys.stdout, "buffer", None)
+            stream = getattr(sys.stdout, "data", sys.stdout)  # the CLI's messages may be diverted
+            out = getattr(stream, "buffer", None)
             if out is not None:
+                stream.flush()
                 out.write(data)
                 out.flush()
             else:  # a text-only stream (pytest's capture)
-                sys.stdout.write(data.decode("utf-8"))
-                sys.stdout.flush()
+                stream.write(data.decode("utf-8"))
+                stream.flush()
         except OSError as exc:
             raise OutputError(f"-: cannot write to stdout ({_why(exc)})") from None
         return

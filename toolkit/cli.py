@@ -367,7 +367,11 @@ def _check_outputs(args) -> None:
     for name in _OUTPUT_OPTIONS:
         value = getattr(args, name, None)
         check_output(value, f"--{name}")
-        if value not in (None, "-"):
+        if value == "-" and "-" in seen:
+            raise UsageError(f"--{name} and --{seen['-']} both write to stdout (-); give one of them a file")
+        if value == "-":
+            seen["-"] = name
+        elif value is not None:
             real = os.path.realpath(value)
             if real in seen:
                 raise UsageError(f"--{name} and --{seen[real]} name the same file: {value}")
@@ -384,11 +388,15 @@ def _on_sigterm(signum, frame):
 
 class _SafeText:
     """A text stream that escapes control characters (a scenario name with ESC or CR
-    must not drive the terminal); newlines and tabs pass. Binary writes to ``.buffer``
-    (``--out -``) are untouched."""
+    must not drive the terminal); newlines pass, tabs become spaces. Binary writes to
+    ``.buffer`` (``--out -``) are untouched and go to ``data`` when given: with an output
+    on stdout, the messages go to stderr and stdout holds the data alone."""
 
-    def __init__(self, stream):
+    def __init__(self, stream, data=None):
         self._stream = stream
+        if data is not None:
+            self.buffer = getattr(data, "buffer", None)
+            self.data = data
 
     def write(self, text: str) -> int:
         from ._checks import safe_text
@@ -412,6 +420,8 @@ def _run(parser, argv: list[str]) -> int:
         parser.print_help()
         return 2
     _check_outputs(args)
+    if any(getattr(args, name, None) == "-" for name in _OUTPUT_OPTIONS):
+        sys.stdout = _SafeText(sys.stderr, data=sys.stdout)  # restored by main()
     return int(args.func(args))
 
 
