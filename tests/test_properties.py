@@ -140,9 +140,11 @@ def _report_stats():
 def assert_clean(code: int, err: str):
     assert "Traceback" not in err, err
     assert code in (0, 1, 2), f"exit {code}: {err}"
-    if code in (1, 2):
-        lines = [ln for ln in err.splitlines() if ln.strip() and ": note: " not in ln and "runs done" not in ln]
+    lines = [ln for ln in err.splitlines() if ln.strip() and ": note: " not in ln and "runs done" not in ln]
+    if code == 2:  # refused before any work: the one line alone
         assert len(lines) == 1 and lines[0].startswith("path-toolkit"), err
+    if code == 1:  # one reason line (with --out -, the summary line comes to stderr as well)
+        assert sum(ln.startswith("path-toolkit") for ln in lines) == 1, err
 
 
 def write(name: str, text: str) -> Path:
