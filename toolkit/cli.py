@@ -10,9 +10,12 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from pathlib import Path
 
+from .errors import InputError
+from .export import write_json_atomic
 from .optimizers import ALGORITHMS  # a name table: imports no algorithm module
 
 __all__ = ["main", "UsageError"]
@@ -26,11 +29,13 @@ EXIT_CODES = """exit status:
        wheel limits, the safety distance breached): reason on stderr, result still written
   2    bad input or usage: one line naming the argument or field, no traceback
   3    internal error (a bug): one line; --debug shows the traceback
-  130  interrupted (Ctrl-C)"""
+  130  interrupted (Ctrl-C)
+  143  terminated (SIGTERM)"""
+_COMMANDS = ("plan", "exact", "profile", "avoid", "study", "demo", "scenarios")
 
 
-class UsageError(Exception):
-    """Bad input or usage: exit 2 with this one-line message."""
+class UsageError(InputError):
+    """Bad input or usage: exit 2 with this one-line message (which names the program)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -66,24 +71,6 @@ def _seed(text: str) -> int:
     return v
 
 
-def _emit_json(out: str, data) -> None:
-    """Write a result JSON to file ``out``, or to stdout when ``out`` is ``-``."""
-    if out == "-":
-        import json
-
-        sys.stdout.write(json.dumps(data, indent=2) + "\n")
-        sys.stdout.flush()
-        return
-    from .export import write_json_atomic
-
-    write_json_atomic(out, data)
-
-
-def _info_stream(args):
-    """Where the one-line summaries go: stderr when stdout carries the result (``--out -``)."""
-    return sys.stderr if getattr(args, "out", None) == "-" else sys.stdout
-
-
 def _keyword_settings(func, **given) -> dict:
     """Every keyword setting ``func`` will run with: its defaults, updated by ``given``."""
     from .provenance import keyword_defaults
@@ -103,6 +90,21 @@ def _path_source(args) -> str:
     return f"file {args.from_result}" if args.from_result else "plan hgamcpso seed 0, refined"
 
 
+#: the range of ``run_avoidance(cruise_fraction=...)``, checked when the line is parsed
+CRUISE_RANGE = (0.05, 1.0)
+
+
+def _cruise_fraction(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    lo, hi = CRUISE_RANGE
+    if not lo <= v <= hi:  # also refuses nan
+        raise argparse.ArgumentTypeError(f"must be in [{lo:g}, {hi:g}], got {text}")
+    return v
+
+
 # ----------------------------------------------------------------------------- commands
 
 
@@ -116,14 +118,14 @@ def cmd_plan(args) -> int:
             f"{'valid' if res.valid else 'NOT valid'}, min clearance {res.certificate.min_clearance_m:.4f} m, "
             f"best at iteration {res.iterations_to_best}, {res.optimizer.evaluations} evaluations, "
             f"{res.wall_time_s:.3f} s")
-    print(line, file=_info_stream(args))
+    print(line)
     if res.refined is not None:
         r = res.refined
         print(f"refined: length {r.length_m:.4f} m, {'valid' if r.valid else 'NOT valid'}, "
               f"status {r.status}{'' if r.refined else ' (kept the input path: ' + r.reason + ')'}, "
-              f"{r.wall_time_s:.3f} s", file=_info_stream(args))
+              f"{r.wall_time_s:.3f} s")
     if args.out:
-        _emit_json(args.out, res.to_dict())
+        write_json_atomic(args.out, res.to_dict())
     if args.plot:
         from .plot import plot_paths
 
@@ -146,14 +148,14 @@ def cmd_exact(args) -> int:
         ex = exact_shortest_path(scen, **settings)
     except UnreachableError as exc:
         if args.out:
-            _emit_json(args.out, _with_provenance({"scenario": scen.name, "length_m": None, "valid": False,
+            write_json_atomic(args.out, _with_provenance({"scenario": scen.name, "length_m": None, "valid": False,
                                                    "reason": str(exc), "path_m": []}, scen, settings))
         print(f"path-toolkit exact: {exc}", file=sys.stderr)
         return 1
     print(f"{scen.name}: exact shortest path {ex.length_m:.6f} m "
-          f"({len(ex.path_m)} points, {ex.wall_time_s * 1e3:.1f} ms)", file=_info_stream(args))
+          f"({len(ex.path_m)} points, {ex.wall_time_s * 1e3:.1f} ms)")
     if args.out:
-        _emit_json(args.out, _with_provenance({
+        write_json_atomic(args.out, _with_provenance({
                                      "scenario": scen.name, "length_m": float(ex.length_m), "valid": True,
                                      "min_clearance_m": float(ex.certificate.min_clearance_m)
                                      if ex.certificate.min_clearance_m != float("inf") else None,
@@ -164,30 +166,28 @@ def cmd_exact(args) -> int:
 
 def _path_from_result(path: str, scen):
     """The path to time from a plan or exact result JSON: the refined path when valid."""
-    import json
-
     import numpy as np
 
+    from ._checks import FieldError, point
+    from ._io import read_json
     from .geometry import certify
 
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise UsageError(f"path-toolkit profile: {path}: no such file") from None
-    except (OSError, ValueError) as exc:
-        raise UsageError(f"path-toolkit profile: {path}: not a readable JSON result ({exc.__class__.__name__})") \
-            from None
+    data = read_json(path, "plan or exact result")
     if not isinstance(data, dict) or "path_m" not in data:
         raise UsageError(f"path-toolkit profile: {path}: path_m: missing (expected a plan or exact result)")
     ref = data.get("refined")
-    key, raw = ("refined.path_m", ref["path_m"]) if isinstance(ref, dict) and ref.get("refined") \
-        and ref.get("valid") else ("path_m", data["path_m"])
-    try:
-        p = np.array(raw, dtype=float)
-    except (TypeError, ValueError):
-        raise UsageError(f"path-toolkit profile: {path}: {key}: expected a list of [x, y] points") from None
-    if p.ndim != 2 or p.shape[1] != 2 or len(p) < 2:
+    if ref is not None and not isinstance(ref, dict):
+        raise UsageError(f"path-toolkit profile: {path}: refined: expected an object")
+    use_refined = isinstance(ref, dict) and ref.get("refined") is True and ref.get("valid") is True
+    if use_refined and "path_m" not in ref:
+        raise UsageError(f"path-toolkit profile: {path}: refined.path_m: missing")
+    key, raw = ("refined.path_m", ref["path_m"]) if use_refined else ("path_m", data["path_m"])
+    if not isinstance(raw, list) or len(raw) < 2:
         raise UsageError(f"path-toolkit profile: {path}: {key}: expected a list of at least two [x, y] points")
+    try:
+        p = np.array([point(q, f"{key}[{i}]") for i, q in enumerate(raw)], dtype=float)
+    except FieldError as exc:
+        raise UsageError(f"path-toolkit profile: {path}: {exc}") from None
     cert = certify(p, scen)
     if not cert.valid:
         raise UsageError(f"path-toolkit profile: {path}: {key} is not a valid path of {scen.name}: {cert.reason}")
@@ -249,7 +249,6 @@ def _nominal_path(args, scen, command: str):
 
 def cmd_avoid(args) -> int:
     from .dynamic import run_avoidance
-    from .export import write_json_atomic
     from .profile import write_profile_csv
 
     scen = _load(args.scenario)
@@ -394,6 +393,8 @@ def build_parser() -> argparse.ArgumentParser:
                 epilog=f"{EXIT_CODES}\n\nScenario schema, result JSON, CSV columns and exit codes: {DOCS}.\n"
                 "Run `path-toolkit COMMAND --help` for a command's options and an example.")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    p.add_argument("--debug", action="store_true",
+                   help="show the traceback of an internal error (also accepted after the command)")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     q = _command(sub, "plan", "global plan with a metaheuristic, optional CasADi refinement",
@@ -439,7 +440,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="change speed (QP), re-optimise locally (CasADi), or the cheaper feasible one")
     q.add_argument("--from", dest="from_result", metavar="RESULT.json",
                    help="plan or exact result to drive (default: plan with hgamcpso and refine first)")
-    q.add_argument("--cruise", type=float, default=0.7,
+    q.add_argument("--cruise", type=_cruise_fraction, default=0.7,
                    help="nominal speed as a fraction of the wheel limits (headroom to speed up)")
     q.add_argument("--no-evade", action="store_true",
                    help="the paper's two methods only: no evasive manoeuvre to a refuge off the path")
@@ -513,34 +514,139 @@ def _configure_logging(args) -> logging.Handler:
     return handler
 
 
+def _remove_logging() -> None:
+    """Undo :func:`_configure_logging` (main() may run several times in one process)."""
+    log = logging.getLogger("toolkit")
+    for handler in list(log.handlers):
+        if hasattr(handler, "previous_level"):
+            log.removeHandler(handler)
+            log.setLevel(handler.previous_level)
+
+
+#: options holding an output file (checked before any work starts)
+_OUTPUT_OPTIONS = ("out", "csv", "plot")
+
+
+def _check_outputs(args) -> None:
+    """Refuse, before the work, every output argument that cannot be written."""
+    from ._io import check_output, check_output_dir
+
+    if args.command == "demo":
+        check_output_dir(args.out, "--out")
+        return
+    seen = {}
+    for name in _OUTPUT_OPTIONS:
+        value = getattr(args, name, None)
+        check_output(value, f"--{name}")
+        if value == "-" and "-" in seen:
+            raise UsageError(f"--{name} and --{seen['-']} both write to stdout (-); give one of them a file")
+        if value == "-":
+            seen["-"] = name
+        elif value is not None:
+            real = os.path.realpath(value)
+            if real in seen:
+                raise UsageError(f"--{name} and --{seen[real]} name the same file: {value}")
+            seen[real] = name
+
+
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread so that cleanups (temporary files) run."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated()
+
+
+class _SafeText:
+    """A text stream that escapes control characters (a scenario name with ESC or CR
+    must not drive the terminal); newlines and carriage returns pass, tabs become spaces. Binary writes to
+    ``.buffer`` (``--out -``) are untouched and go to ``data`` when given: with an output
+    on stdout, the messages go to stderr and stdout holds the data alone."""
+
+    def __init__(self, stream, data=None):
+        self._stream = stream
+        if data is not None:
+            self.buffer = getattr(data, "buffer", None)
+            self.data = data
+
+    def write(self, text: str) -> int:
+        from ._checks import safe_text
+
+        # newlines and carriage returns (a progress bar redraws its line) pass; other controls are escaped
+        lines = [ln.split("\r") for ln in text.split("\n")]
+        return self._stream.write("\n".join("\r".join(safe_text(part.replace("\t", " "), limit=1 << 30)
+                                                         for part in ln) for ln in lines))
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def _split_debug(argv: list[str]) -> tuple[list[str], bool]:
+    """``--debug`` is accepted anywhere on the line (before or after the command)."""
+    rest = [a for a in argv if a != "--debug"]
+    return rest, len(rest) != len(argv)
+
+
+def _run(parser, argv: list[str]) -> int:
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 2
+    _check_outputs(args)
+    _configure_logging(args)
+    if any(getattr(args, name, None) == "-" for name in _OUTPUT_OPTIONS):
+        sys.stdout = _SafeText(sys.stderr, data=sys.stdout)  # restored by main()
+    return int(args.func(args))
+
+
 def main(argv: list[str] | None = None) -> int:
+    """The console script. Exit status (DESIGN.md, "Command line"): 0 done and valid;
+    1 not valid or a solve that cannot finish (:class:`toolkit.SolveError`); 2 bad input
+    or usage (:class:`toolkit.InputError`, one line); 3 internal error (one line, the
+    traceback with ``--debug``); 130 Ctrl-C; 143 SIGTERM."""
+    import signal
+    import threading
+    import traceback
+
+    from ._checks import safe_text
+    from .errors import InputError, SolveError
+
+    argv, debug = _split_debug(list(sys.argv[1:] if argv is None else argv))
     parser = build_parser()
-    args = None
-    handler = None
+    command = next((a for a in argv if a in _COMMANDS), None)
+    prog = f"path-toolkit{' ' + command if command else ''}"
+    old_out, old_err = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = _SafeText(old_out), _SafeText(old_err)
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    old_term = signal.signal(signal.SIGTERM, _on_sigterm) if in_main_thread else None
+
+    def fail(code: int, message: str) -> int:
+        if debug:
+            traceback.print_exc()
+        print(safe_text(message, limit=2000), file=sys.stderr)
+        return code
+
     try:
-        args = parser.parse_args(argv)
-        if not getattr(args, "command", None):
-            parser.print_help()
-            return 2
-        handler = _configure_logging(args)
-        return int(args.func(args))
+        return _run(parser, argv)
     except UsageError as exc:
-        print(str(exc), file=sys.stderr)
-        return 2
-    except ValueError as exc:  # ScenarioError and bad option values
-        command = getattr(args, "command", None)
-        print(f"path-toolkit{' ' + command if command else ''}: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"path-toolkit: {exc.strerror or exc}: {exc.filename or ''}", file=sys.stderr)
-        return 2
+        return fail(2, str(exc))
+    except InputError as exc:  # bad input, also an output path that cannot be written
+        return fail(2, f"{prog}: {exc}")
+    except SolveError as exc:
+        return fail(1, f"{prog}: {exc}")
     except KeyboardInterrupt:
-        print("path-toolkit: interrupted", file=sys.stderr)
-        return 130
+        return fail(130, f"{prog}: interrupted")
+    except _Terminated:
+        return fail(143, f"{prog}: terminated")
+    except SystemExit as exc:  # argparse --help / --version
+        return exc.code if isinstance(exc.code, int) else 0
+    except Exception as exc:  # a bug (MemoryError and RecursionError included): one line
+        return fail(3, f"{prog}: internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)")
     finally:
-        if handler is not None:
-            logging.getLogger("toolkit").removeHandler(handler)
-            logging.getLogger("toolkit").setLevel(handler.previous_level)
+        sys.stdout, sys.stderr = old_out, old_err
+        _remove_logging()
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, old_term)
 
 
 if __name__ == "__main__":
