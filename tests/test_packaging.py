@@ -148,9 +148,7 @@ def test_every_option_shows_its_default_and_every_command_ends_with_an_example()
 
 
 def test_version_is_the_package_version(capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(["--version"])
-    assert exc.value.code == 0
+    assert main(["--version"]) == 0  # main() returns argparse's exit code
     assert capsys.readouterr().out.strip() == f"path-toolkit {toolkit.__version__}"
     cff = (ROOT / "CITATION.cff").read_text()
     assert re.search(rf"^version: {re.escape(toolkit.__version__)}$", cff, re.M)

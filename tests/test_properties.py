@@ -420,7 +420,7 @@ _HAS_SCENARIOS = "scenarios" in build_parser()._subparsers._group_actions[0].cho
 
 @pytest.mark.skipif(not _HAS_SCENARIOS, reason="no `scenarios` command on this branch")
 @cli_settings(max(N_CASES // 10, 20))
-@given(args=st.lists(st.sampled_from(["--copy", "", "-", "/dev/null", "x", "--debug"]), max_size=3))
+@given(args=st.lists(st.sampled_from(["--copy", "", "-", "/dev/null", "x", "--force"]), max_size=3))  # --debug shows tracebacks by design
 def test_scenarios_listing_is_clean(args):
     code, _, err = run("scenarios", *args)
     assert_clean(code, err)

@@ -559,12 +559,13 @@ def _on_sigterm(signum, frame):
 
 class _SafeText:
     """A text stream that escapes control characters (a scenario name with ESC or CR
-    must not drive the terminal); newlines and carriage returns pass, tabs become spaces. Binary writes to
+    must not drive the terminal); newlines pass, tabs become spaces. Binary writes to
     ``.buffer`` (``--out -``) are untouched and go to ``data`` when given: with an output
     on stdout, the messages go to stderr and stdout holds the data alone."""
 
     def __init__(self, stream, data=None):
         self._stream = stream
+        self.unfiltered = stream  # for progress bars, whose carriage returns must reach the terminal
         if data is not None:
             self.buffer = getattr(data, "buffer", None)
             self.data = data
@@ -572,10 +573,8 @@ class _SafeText:
     def write(self, text: str) -> int:
         from ._checks import safe_text
 
-        # newlines and carriage returns (a progress bar redraws its line) pass; other controls are escaped
-        lines = [ln.split("\r") for ln in text.split("\n")]
-        return self._stream.write("\n".join("\r".join(safe_text(part.replace("\t", " "), limit=1 << 30)
-                                                         for part in ln) for ln in lines))
+        lines = text.split("\n")
+        return self._stream.write("\n".join(safe_text(ln.replace("\t", " "), limit=1 << 30) for ln in lines))
 
     def __getattr__(self, name):
         return getattr(self._stream, name)

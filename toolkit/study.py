@@ -410,7 +410,8 @@ class _Progress:
             try:
                 from tqdm import tqdm
 
-                self.bar = tqdm(total=total, desc="study", unit="run", file=sys.stderr, dynamic_ncols=True)
+                self.bar = tqdm(total=total, desc="study", unit="run", dynamic_ncols=True,
+                                file=getattr(sys.stderr, "unfiltered", sys.stderr))  # the CLI escapes \r
                 self.log = False
             except ImportError:
                 pass
@@ -475,7 +476,8 @@ class _CsvSink:
             raise InputError(f"out: {out} exists and is not empty: pass resume (--resume) to finish it, "
                              "or remove it to start again")
         if self.stdout:
-            self.fh, self.own = sys.stdout, False
+            # the CLI diverts its messages from stdout when the data goes there; ``data`` is the real one
+            self.fh, self.own = getattr(sys.stdout, "data", sys.stdout), False
         else:
             self.fh, self.own = open(out, "a" if self.lines else "w", encoding="utf-8", newline=""), True
         self.writer = csv.DictWriter(self.fh, fieldnames=STUDY_COLUMNS, lineterminator="\n")
