@@ -171,6 +171,11 @@ def cmd_profile(args) -> int:
           f"(limit {check.wheel_speed_limit_mps:g}), peak wheel accel {check.max_wheel_accel_mps2:.3f} m/s^2 "
           f"(limit {check.wheel_accel_limit_mps2:g}), re-integration error {check.reintegration_error_m:.2e} m; "
           f"wrote {args.csv}")
+    ex = info.get("executed") or {}
+    clear = ex.get("min_clearance_m")
+    print(f"executed motion (exact arcs of the CSV's wheel speeds): min clearance "
+          f"{'n/a (no obstacles)' if clear is None else f'{clear:.4f} m'}, goal error {ex.get('goal_error_m', float('nan')):.4f} m, "
+          f"{'safe' if ex.get('valid') else 'NOT safe'}")
     problems = list(check.reasons)
     if args.method == "polyfit" and not info.get("fit_collision_free", True):
         problems.append(f"the fitted reference path is not collision-free ({info.get('fit_message', '')})")

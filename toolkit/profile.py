@@ -34,6 +34,9 @@ from .kinematics import (
     track_arcs,
     wheel_speeds_to_rates,
 )
+from .errors import InputError
+from .geometry import path_length
+from .motion import GOAL_TOL_M, Arcs, arcs_from_commands, certify_motion
 from .scenario import Robot, Scenario
 from .timing import (
     Curve,
@@ -42,6 +45,7 @@ from .timing import (
     path_limits_for_curve,
     ruckig_move,
     ruckig_piecewise,
+    TimingError,
     smooth_path,
     toppra_time_law,
     validate_robot,
@@ -144,6 +148,11 @@ class ProfileCheck:
     first pose (``..._euler_m``: with the forward-Euler form of Eqs 2-4);
     ``column_error``: largest inconsistency between the v/omega, wheel speed and wheel
     rate columns (Eqs 28-31).
+
+    ``executed_*`` (None unless a scenario was given): the certificate of the motion the
+    wheel columns produce (:func:`toolkit.motion.certify_motion`: exact arcs from the first
+    pose, continuous between samples): smallest clearance to a static obstacle, margin to
+    the bounds, distance from the last pose to the goal. ``ok`` needs ``executed_valid``.
     """
 
     ok: bool
@@ -169,10 +178,17 @@ class ProfileCheck:
     reintegration_heading_error_euler_rad: float
     column_error: float
     reasons: tuple[str, ...] = field(default_factory=tuple)
+    executed_valid: bool | None = None
+    executed_min_clearance_m: float | None = None
+    executed_bounds_margin_m: float | None = None
+    executed_goal_error_m: float | None = None
 
     def to_dict(self) -> dict:
         d = asdict(self)
         d["reasons"] = list(self.reasons)
+        for k, x in d.items():  # strict JSON: no inf (no obstacle) / NaN
+            if isinstance(x, float) and not math.isfinite(x):
+                d[k] = None
         return d
 
 
@@ -182,9 +198,24 @@ def _count(values: np.ndarray, limit: float, rtol: float):
     return int(np.count_nonzero(bad)), float(max(0.0, over.max())) if len(over) else 0.0
 
 
+def executed_arcs(profile: WheelProfile, robot: Robot) -> Arcs:
+    """The exact arcs the profile's wheel columns drive, from its first pose (m, s)."""
+    pose0 = (profile.x_m[0], profile.y_m[0], profile.theta_rad[0])
+    if len(profile) < 2:
+        return Arcs(np.array([pose0], dtype=float), np.zeros(0), np.zeros(0), np.zeros(0))
+    return arcs_from_commands(pose0, profile.v_right_mps[:-1], profile.v_left_mps[:-1], np.diff(profile.t_s),
+                              robot.wheel_base_m)
+
+
+def certify_executed(profile: WheelProfile, scenario: Scenario, *, goal_tol_m: float = GOAL_TOL_M):
+    """:func:`toolkit.motion.certify_motion` of what the profile's wheel columns execute."""
+    return certify_motion(executed_arcs(profile, scenario.robot), scenario, goal_tol_m=goal_tol_m)
+
+
 def check_profile(profile: WheelProfile, robot: Robot, *, jerk: bool = False,
                   initial_wheel_speeds: tuple[float, float] | None = None,
-                  rtol: float = 1e-9, reintegration_tol_m: float = 0.01) -> ProfileCheck:
+                  rtol: float = 1e-9, reintegration_tol_m: float = 0.01,
+                  scenario: Scenario | None = None, goal_tol_m: float = GOAL_TOL_M) -> ProfileCheck:
     """Check ``profile`` against the robot's wheel limits and the kinematic model.
 
     Parameters
@@ -197,6 +228,8 @@ def check_profile(profile: WheelProfile, robot: Robot, *, jerk: bool = False,
     rtol : relative tolerance on the limits.
     reintegration_tol_m : position error of the exact-arc re-integration above which
         the profile is not ok.
+    scenario : if given, also certify the executed motion (:func:`certify_executed`)
+        against its static obstacles, bounds and goal (within ``goal_tol_m``, m).
     """
     validate_robot(robot)
     if not isinstance(profile, WheelProfile):
@@ -260,6 +293,13 @@ def check_profile(profile: WheelProfile, robot: Robot, *, jerk: bool = False,
         err_arc = err_eul = h_arc = h_eul = 0.0
     if err_arc > reintegration_tol_m:
         reasons.append(f"re-integrating the wheel speeds misses the poses by {err_arc:.3g} m")
+    executed = {}
+    if scenario is not None:
+        mc = certify_executed(profile, scenario, goal_tol_m=goal_tol_m)
+        if not mc.valid:
+            reasons.append(mc.reason)
+        executed = {"executed_valid": mc.valid, "executed_min_clearance_m": mc.min_clearance_m,
+                    "executed_bounds_margin_m": mc.bounds_margin_m, "executed_goal_error_m": mc.goal_error_m}
     return ProfileCheck(
         ok=not reasons, n_samples=n, duration_s=profile.duration_s, sample_time_s=Ts, uniform_time=uniform,
         max_wheel_speed_mps=vmax, wheel_speed_limit_mps=robot.max_wheel_speed_mps, speed_violations=sv,
@@ -267,7 +307,7 @@ def check_profile(profile: WheelProfile, robot: Robot, *, jerk: bool = False,
         accel_violations=av, accel_excess_mps2=ae, max_wheel_jerk_mps3=jmax, wheel_jerk_limit_mps3=jlim,
         jerk_violations=jv, jerk_excess_mps3=je, reintegration_error_m=err_arc,
         reintegration_heading_error_rad=h_arc, reintegration_error_euler_m=err_eul,
-        reintegration_heading_error_euler_rad=h_eul, column_error=col, reasons=tuple(reasons))
+        reintegration_heading_error_euler_rad=h_eul, column_error=col, reasons=tuple(reasons), **executed)
 
 
 # ----------------------------------------------------------------------------- sampling
@@ -318,6 +358,9 @@ def sample_time_law(curve: Curve, law: Callable, duration_s: float, robot: Robot
         raise ValueError(f"commands must be 'average' or 'tracking', got {commands!r}")
     v_end = float(v_end)
     Ts = robot.sample_time_s
+    if T / Ts > RETIMING.max_rows:
+        raise InputError(f"robot.sample_time: {Ts:g} s would need {T / Ts:.3g} profile rows for a {T:.3g} s motion "
+                         f"(limit {RETIMING.max_rows:,}); use a larger sample time")
     N = max(1, int(math.ceil(T / Ts - 1e-9)))
     t = np.arange(N + 1) * Ts
     Tp = N * Ts
@@ -380,12 +423,99 @@ def _start_wheel_speeds(curve: Curve, v: float, D: float) -> tuple[float, float]
     return float(vr), float(vl)
 
 
-def _smoothed(path_m, scenario, smoothing_m, smoothed, require_valid) -> SmoothedPath:
+def _smoothed(path_m, scenario, smoothing_m, smoothed, require_valid,
+              clearance_target_m: float | None = None) -> SmoothedPath:
     if smoothed is not None:
         if not isinstance(smoothed, SmoothedPath):
             raise ValueError("smoothed must be a SmoothedPath from toolkit.timing.smooth_path")
         return smoothed
-    return smooth_path(path_m, scenario, smoothing_m=smoothing_m, require_valid=require_valid)
+    target = RETIMING.clearance_target_m if clearance_target_m is None else clearance_target_m
+    return smooth_path(path_m, scenario, smoothing_m=smoothing_m, clearance_target_m=target,
+                       require_valid=require_valid)
+
+
+@dataclass(frozen=True)
+class RetimingSettings:
+    """How a profile is re-timed until its executed motion keeps the clearance (lengths in m).
+
+    ``clearance_target_m``: margin the smoothed curve keeps at first (2 mm: the drift of
+    the arc commands at Ts = 0.2 s). When the executed arcs enter an obstacle's clearance
+    by ``d``, the path is smoothed again with the margin ``margin + growth d + slack_m`` and
+    re-timed, at most ``max_retimes`` times. ``goal_tol_m``: the executed motion must end
+    this close to the goal. ``max_rows``: the largest profile (rows) made at all.
+    """
+
+    clearance_target_m: float = 2e-3
+    growth: float = 1.5
+    slack_m: float = 1e-3
+    max_retimes: int = 4
+    goal_tol_m: float = GOAL_TOL_M
+    max_rows: int = 5_000_000
+
+
+RETIMING = RetimingSettings()
+
+
+def _ends_scenario(path_m, scenario: Scenario) -> Scenario:
+    """``scenario`` with start and goal at the path's ends (a sub-path is certified to its end)."""
+    p = np.asarray(path_m, dtype=float)
+    return scenario.with_changes(start_m=(float(p[0, 0]), float(p[0, 1])), goal_m=(float(p[-1, 0]), float(p[-1, 1])))
+
+
+def _guard_rows(length_m: float, robot: Robot) -> None:
+    """Refuse up front a sample time that would need more than ``RETIMING.max_rows`` rows."""
+    rows = length_m / robot.max_wheel_speed_mps / robot.sample_time_s
+    if math.isfinite(length_m) and rows > RETIMING.max_rows:
+        raise InputError(f"robot.sample_time: {robot.sample_time_s:g} s would need at least {rows:.3g} profile rows "
+                         f"for this {length_m:.3g} m path (limit {RETIMING.max_rows:,}); use a larger sample time")
+
+
+def _retimed(build: Callable, path_m, scenario: Scenario, smoothing_m: float, smoothed, require_valid: bool):
+    """``build(smoothed_path, ends_scenario)`` until the executed motion keeps the clearance.
+
+    The time law is planned on the smoothed curve, but the robot drives the arcs of the
+    sampled wheel commands, which cut the curve's bends by about ``l^2 dkappa / 16`` (``l``
+    the distance per sample). Each attempt's executed motion is certified exactly
+    (``build`` passes ``scenario=ends`` to :func:`check_profile`); where it enters an
+    obstacle's clearance the path is smoothed again with a larger margin and re-timed
+    (:class:`RetimingSettings`). A curve given by the caller (``smoothed``) is not
+    re-smoothed. The last attempt is returned with its executed certificate; when it is
+    still not safe, ``check.ok`` is False and ``check.reasons`` says why.
+    """
+    ends = _ends_scenario(path_m, scenario)
+    target = RETIMING.clearance_target_m
+    sm = _smoothed(path_m, scenario, smoothing_m, smoothed, require_valid, target)
+    attempts = []
+    commands = "average"
+    while True:
+        prof, chk, info = build(sm, ends, commands)
+        attempts.append({"clearance_target_m": target, "commands": commands, "executed_valid": chk.executed_valid,
+                         "executed_min_clearance_m": _finite_or_none(chk.executed_min_clearance_m),
+                         "executed_goal_error_m": chk.executed_goal_error_m})
+        if chk.executed_valid or len(attempts) > RETIMING.max_retimes:
+            break
+        deficit = -chk.executed_min_clearance_m
+        if not deficit > 0:
+            if commands == "tracking" or not chk.executed_goal_error_m > RETIMING.goal_tol_m:
+                break
+            commands = "tracking"  # the drift of the average commands misses the goal: close the loop
+            continue
+        if smoothed is not None:
+            break
+        target = target + RETIMING.growth * deficit + RETIMING.slack_m
+        try:
+            sm = smooth_path(path_m, scenario, smoothing_m=smoothing_m, clearance_target_m=target,
+                             require_valid=require_valid)
+        except (TimingError, ValueError) as exc:  # no certified smoothing with that margin, or a cusp
+            attempts.append({"clearance_target_m": target, "failed": str(exc)})
+            break
+    mc = certify_executed(prof, ends, goal_tol_m=RETIMING.goal_tol_m)
+    info.update(executed=mc.to_dict(), retiming=attempts)
+    return prof, chk, info
+
+
+def _finite_or_none(x):
+    return float(x) if x is not None and math.isfinite(x) else None
 
 
 def _smooth_info(sm: SmoothedPath) -> dict:
@@ -422,31 +552,39 @@ def profile_toppra(path_m, scenario: Scenario, *, v_start: float = 0.0, v_end: f
     """
     t0 = time.perf_counter()
     robot = _robot(scenario)
-    sm = _smoothed(path_m, scenario, smoothing_m, smoothed, require_valid)
-    t_smooth = time.perf_counter() - t0
-    init = _start_wheel_speeds(sm.curve, float(v_start), robot.wheel_base_m)
-    speed_scale = accel_scale = 1.0
-    runs = []
-    for attempt in range(int(max_reruns) + 1):
-        law, tinfo = toppra_time_law(sm.curve, robot, v_start=v_start, v_end=v_end, accel=accel,
-                                     gridpoints=gridpoints, margin=margin, speed_scale=speed_scale,
-                                     accel_scale=accel_scale)
-        prof, sinfo = sample_time_law(sm.curve, law, law.duration, robot, param="u", v_end=tinfo["v_end_used_mps"])
-        chk = check_profile(prof, robot, initial_wheel_speeds=init)
-        runs.append({"speed_scale": speed_scale, "accel_scale": accel_scale, "duration_s": law.duration,
-                     "max_wheel_speed_mps": chk.max_wheel_speed_mps, "max_wheel_accel_mps2": chk.max_wheel_accel_mps2})
-        redo = False
-        if chk.speed_violations:
-            speed_scale /= (chk.max_wheel_speed_mps / robot.max_wheel_speed_mps) * (1 + 1e-4)
-            redo = True
-        if accel and chk.accel_violations:
-            accel_scale /= (chk.max_wheel_accel_mps2 / robot.max_wheel_accel_mps2) * (1 + 1e-4)
-            redo = True
-        if not redo:
-            break
-    info = {"method": "toppra", "duration_s": law.duration, "v_start_mps": float(v_start),
-            "v_end_mps": float(v_end), **tinfo, **sinfo, **_smooth_info(sm), "runs": runs,
-            "smooth_time_s": t_smooth, "wall_time_s": time.perf_counter() - t0, "accel_limited": bool(accel)}
+    _guard_rows(path_length(np.asarray(path_m, dtype=float)), robot)
+
+    def build(sm, ends, commands):
+        init = _start_wheel_speeds(sm.curve, float(v_start), robot.wheel_base_m)
+        speed_scale = accel_scale = 1.0
+        runs = []
+        for attempt in range(int(max_reruns) + 1):
+            law, tinfo = toppra_time_law(sm.curve, robot, v_start=v_start, v_end=v_end, accel=accel,
+                                         gridpoints=gridpoints, margin=margin, speed_scale=speed_scale,
+                                         accel_scale=accel_scale)
+            prof, sinfo = sample_time_law(sm.curve, law, law.duration, robot, param="u",
+                                          v_end=tinfo["v_end_used_mps"], commands=commands)
+            chk = check_profile(prof, robot, initial_wheel_speeds=init, scenario=ends,
+                                goal_tol_m=RETIMING.goal_tol_m)
+            runs.append({"speed_scale": speed_scale, "accel_scale": accel_scale, "duration_s": law.duration,
+                         "max_wheel_speed_mps": chk.max_wheel_speed_mps,
+                         "max_wheel_accel_mps2": chk.max_wheel_accel_mps2})
+            redo = False
+            if chk.speed_violations:
+                speed_scale /= (chk.max_wheel_speed_mps / robot.max_wheel_speed_mps) * (1 + 1e-4)
+                redo = True
+            if accel and chk.accel_violations:
+                accel_scale /= (chk.max_wheel_accel_mps2 / robot.max_wheel_accel_mps2) * (1 + 1e-4)
+                redo = True
+            if not redo:
+                break
+        info = {"method": "toppra", "duration_s": law.duration, "v_start_mps": float(v_start),
+                "v_end_mps": float(v_end), **tinfo, **sinfo, **_smooth_info(sm), "runs": runs,
+                "accel_limited": bool(accel)}
+        return prof, chk, info
+
+    prof, chk, info = _retimed(build, path_m, scenario, smoothing_m, smoothed, require_valid)
+    info["wall_time_s"] = time.perf_counter() - t0
     return prof, chk, info
 
 
@@ -469,27 +607,35 @@ def profile_ruckig(path_m, scenario: Scenario, *, v_start: float = 0.0, a_start:
     robot = _robot(scenario)
     if scheme not in ("piecewise", "global"):
         raise ValueError(f"scheme must be 'piecewise' or 'global', got {scheme!r}")
-    sm = _smoothed(path_m, scenario, smoothing_m, smoothed, require_valid)
-    curve = sm.curve
-    L = curve.length_m
-    extra: dict[str, Any] = {"scheme": scheme}
-    if scheme == "global" or limits is not None:
-        lim = path_limits_for_curve(curve, robot, 0.5 if share is None else share) if limits is None else limits
-        motion = ruckig_move(0.0, float(v_start), float(a_start), L, float(v_end), lim, dt=robot.sample_time_s)
-        extra["scheme"] = "global"
-    else:
-        motion = ruckig_piecewise(curve, robot, v_start=v_start, a_start=a_start, v_end=v_end,
-                                  share=0.4 if share is None else share)
-        lim = motion.limits
-        edges, caps, plateaus = motion.zones
-        extra.update(zones=len(caps), zone_edges_m=edges.tolist(), zone_caps_mps=caps.tolist(),
-                     zone_plateaus_mps=plateaus.tolist(), pieces=len(motion.pieces))
-    prof, sinfo = sample_time_law(curve, motion, motion.duration_s, robot, param="s", v_end=float(v_end))
-    init = _start_wheel_speeds(curve, float(v_start), robot.wheel_base_m)
-    chk = check_profile(prof, robot, jerk=True, initial_wheel_speeds=init)
-    info = {"method": "ruckig", "duration_s": motion.duration_s, "v_start_mps": float(v_start),
-            "v_end_mps": float(v_end), "path_limits": asdict(lim), "ruckig_calc_time_s": motion.calc_time_s,
-            **extra, **sinfo, **_smooth_info(sm), "wall_time_s": time.perf_counter() - t0}
+    _guard_rows(path_length(np.asarray(path_m, dtype=float)), robot)
+
+    def build(sm, ends, commands):
+        curve = sm.curve
+        extra: dict[str, Any] = {"scheme": scheme}
+        if scheme == "global" or limits is not None:
+            lim = path_limits_for_curve(curve, robot, 0.5 if share is None else share) if limits is None else limits
+            motion = ruckig_move(0.0, float(v_start), float(a_start), curve.length_m, float(v_end), lim,
+                                 dt=robot.sample_time_s)
+            extra["scheme"] = "global"
+        else:
+            motion = ruckig_piecewise(curve, robot, v_start=v_start, a_start=a_start, v_end=v_end,
+                                      share=0.4 if share is None else share)
+            lim = motion.limits
+            edges, caps, plateaus = motion.zones
+            extra.update(zones=len(caps), zone_edges_m=edges.tolist(), zone_caps_mps=caps.tolist(),
+                         zone_plateaus_mps=plateaus.tolist(), pieces=len(motion.pieces))
+        prof, sinfo = sample_time_law(curve, motion, motion.duration_s, robot, param="s", v_end=float(v_end),
+                                      commands=commands)
+        init = _start_wheel_speeds(curve, float(v_start), robot.wheel_base_m)
+        chk = check_profile(prof, robot, jerk=True, initial_wheel_speeds=init, scenario=ends,
+                            goal_tol_m=RETIMING.goal_tol_m)
+        info = {"method": "ruckig", "duration_s": motion.duration_s, "v_start_mps": float(v_start),
+                "v_end_mps": float(v_end), "path_limits": asdict(lim), "ruckig_calc_time_s": motion.calc_time_s,
+                **extra, **sinfo, **_smooth_info(sm)}
+        return prof, chk, info
+
+    prof, chk, info = _retimed(build, path_m, scenario, smoothing_m, smoothed, require_valid)
+    info["wall_time_s"] = time.perf_counter() - t0
     return prof, chk, info
 
 
@@ -510,6 +656,7 @@ def profile_polyfit(path_m, scenario: Scenario, *, degree: int = 6, form: str = 
 
     t0 = time.perf_counter()
     robot = _robot(scenario)
+    _guard_rows(path_length(np.asarray(path_m, dtype=float)), robot)
     fit = reference.fit_reference(path_m, scenario, degree=degree, form=form, endpoints=endpoints)
     law = reference.reference_time_law(fit.curve, robot, time_law=time_law, cruise_speed=cruise_speed,
                                        accel=accel, v_start=v_start, v_end=v_end)
@@ -518,12 +665,15 @@ def profile_polyfit(path_m, scenario: Scenario, *, degree: int = 6, form: str = 
     prof, sinfo = sample_time_law(fit.curve, law, law.duration_s, robot, param="s", v_end=stop_speed)
     init = _start_wheel_speeds(fit.curve, float(v_start) if time_law == "constant" else law.v0,
                                robot.wheel_base_m)
-    chk = check_profile(prof, robot, initial_wheel_speeds=init)
+    ends = _ends_scenario(path_m, scenario)
+    chk = check_profile(prof, robot, initial_wheel_speeds=init, scenario=ends, goal_tol_m=RETIMING.goal_tol_m)
     ref = reference.reference_velocities(fit.curve, law, np.minimum(prof.t_s, law.duration_s), robot)
     info = {"method": "polyfit", "duration_s": law.duration_s, "form": fit.form, "degree": fit.degree,
             "time_law": time_law, "cruise_speed_mps": law.v_cruise, "path_accel_mps2": law.a,
             "v_start_mps": law.v0, "v_end_mps": law.v1,
-            **fit.report(), **sinfo, "reference": ref, "wall_time_s": time.perf_counter() - t0}
+            **fit.report(), **sinfo, "reference": ref,
+            "executed": certify_executed(prof, ends, goal_tol_m=RETIMING.goal_tol_m).to_dict(),
+            "wall_time_s": time.perf_counter() - t0}
     return prof, chk, info
 
 
