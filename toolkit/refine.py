@@ -116,6 +116,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .geometry import certify, path_length, segment_point_distance
+from .interrupt import solve_boundary
 from .scenario import Scenario
 
 __all__ = ["RefineResult", "refine", "resample_polyline", "turning_angles", "densify_polyline"]
@@ -295,10 +296,11 @@ def _solve(init: np.ndarray, scenario: Scenario, seg: np.ndarray, obs: np.ndarra
 
     opti.set_initial(x, init[1:-1])
     opti.solver("ipopt", {"print_time": False, "expand": True}, ipopt_opts)
-    try:
-        opti.solve()
-    except RuntimeError:
-        pass  # the status says why; the last iterate is in opti.debug
+    with solve_boundary():  # Ctrl-C inside IPOPT stops the command, not only this solve
+        try:
+            opti.solve()
+        except RuntimeError:
+            pass  # the status says why; the last iterate is in opti.debug
     stats = opti.stats()
     status = str(stats.get("return_status", "Unknown"))
     iters = int(stats.get("iter_count", 0))

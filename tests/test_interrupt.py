@@ -1,0 +1,65 @@
+"""Ctrl-C during an IPOPT solve stops the command: exit 130, no output written (issue 10, H2)."""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from toolkit.generate import random_scenario
+from toolkit.interrupt import solve_boundary
+from toolkit.scenario import save_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_solve_boundary_reraises_a_swallowed_interrupt():
+    """A SIGINT whose KeyboardInterrupt the solver catches is raised again at the boundary."""
+    def swallowing_solver():
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.5)  # the handler runs here and raises
+        except KeyboardInterrupt:
+            return "NonIpopt_Exception_Thrown"  # what CasADi makes of it
+        return "Solve_Succeeded"
+
+    with pytest.raises(KeyboardInterrupt):
+        with solve_boundary():
+            swallowing_solver()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+
+def test_solve_boundary_is_transparent_without_interrupt():
+    with solve_boundary():
+        x = 1 + 1
+    assert x == 2 and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+@pytest.fixture(scope="module")
+def big_scene(tmp_path_factory):
+    d = tmp_path_factory.mktemp("int")
+    sc = random_scenario(3, 500, bounds_m=(0, 40, 0, 40), start_m=(0.5, 0.5), goal_m=(39.5, 39.5),
+                         radius_range_m=(0.2, 0.6))
+    save_scenario(sc, d / "big.json")
+    return d / "big.json"
+
+
+def test_ctrl_c_during_refine_exits_130_and_writes_nothing(big_scene, tmp_path):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    inside_ipopt = 0
+    for delay in (1.2, 1.6, 2.0):
+        out = tmp_path / f"r{delay}.json"
+        p = subprocess.Popen([sys.executable, "-m", "toolkit.cli", "plan", str(big_scene), "--refine", "--iters", "5",
+                              "--pop", "10", "--out", str(out)], cwd=tmp_path, env=env, text=True,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        time.sleep(delay)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=120)
+        assert p.returncode == 130, err[-500:]
+        assert not out.exists() and not list(tmp_path.glob(".*.tmp"))
+        assert "Traceback" not in err
+        inside_ipopt += "KeyboardInterrupt" in err  # CasADi reports the interrupt it caught
+    assert inside_ipopt >= 1  # at least one try really landed inside IPOPT
