@@ -432,8 +432,8 @@ def test_output_is_immutable_and_serialisable():
     assert d["valid"] is True
 
 
-def test_thirty_obstacles_is_fast():
-    """Not a timing test (machines vary): the 30-obstacle case just runs and certifies."""
+def test_thirty_obstacles_certifies():
+    """The 30-obstacle case runs and certifies (its timing is in bench/scale.py)."""
     rng = np.random.default_rng(7)
     obs = []
     while len(obs) < 30:
@@ -443,4 +443,58 @@ def test_thirty_obstacles_is_fast():
     scen = scene(obs, (0.2, 7.8), (5.8, 0.2), bounds=((0, 6), (0, 8)), clearance=0.1)
     res = exact_shortest_path(scen)
     check_output(res, scen)
-    assert res.wall_time_s < 2.0
+
+
+# ----------------------------------------------------------------------------- scale (issue 10)
+
+
+def _dense_segments_clear(P, Q, c, r, lo, hi):
+    """The previous dense test: every segment against every centre, (S, K) at once."""
+    from toolkit.exact import TOL_M
+
+    return np.all(segment_point_distance(P, Q, c) >= r - TOL_M, axis=1)
+
+
+def _dense_arcs_blocked(ci, start, sweep, owner, centre_angle, k):
+    fc = np.full((k, k + 4), np.nan)
+    slot = np.zeros(k, int)
+    for o, a in zip(owner, centre_angle):
+        fc[o, slot[o]] = a
+        slot[o] += 1
+    with np.errstate(invalid="ignore"):
+        t = np.mod(fc[ci] - start[:, None], 2 * np.pi)
+        return np.any((t > 0.0) & (t < sweep[:, None]), axis=1)
+
+
+@pytest.mark.parametrize("seed, n", [(1, 20), (2, 60), (3, 120)])
+def test_indexed_graph_gives_the_dense_results(monkeypatch, seed, n):
+    """Same lengths, same graph as the dense (cubic-memory) visibility tests."""
+    import toolkit.exact as ex
+    from toolkit.generate import random_scenario
+
+    L = math.sqrt(n * 1.7)
+    sc = random_scenario(seed, n, bounds_m=(0, L, 0, L), start_m=(0.5, 0.5), goal_m=(L - 0.5, L - 0.5),
+                         radius_range_m=(0.15, 0.45), max_tries=100_000)
+    fast = exact_shortest_path(sc)
+    monkeypatch.setattr(ex, "_segments_clear", _dense_segments_clear)
+    monkeypatch.setattr(ex, "_arcs_blocked", _dense_arcs_blocked)
+    dense = exact_shortest_path(sc)
+    assert fast.length_m == dense.length_m
+    assert (fast.graph_nodes, fast.graph_edges) == (dense.graph_nodes, dense.graph_edges)
+    np.testing.assert_array_equal(fast.path_m, dense.path_m)
+
+
+def test_segment_test_matches_dense_on_random_segments():
+    """Random segments through a random field: the two-stage test equals the dense one."""
+    import toolkit.exact as ex
+
+    rng = np.random.default_rng(5)
+    c = rng.uniform(0, 10, (80, 2))
+    r = rng.uniform(0.1, 0.5, 80)
+    P, Q = rng.uniform(0, 10, (30_000, 2)), rng.uniform(0, 10, (30_000, 2))
+    Q[:5000] = P[:5000] + rng.normal(0, 0.3, (5000, 2))  # short ones too
+    lo, hi = np.zeros(2), np.full(2, 10.0)
+    got = ex._segments_clear(P, Q, c, r, lo, hi)
+    want = _dense_segments_clear(P, Q, c, r, lo, hi)
+    np.testing.assert_array_equal(got, want)
+    assert 0 < got.sum() < len(got)  # both outcomes occur

@@ -252,22 +252,152 @@ def _tangent_candidates(s, g, c, r):
 
 
 def _forbidden_centres(c, r, lo, hi):
-    """(K, K+4) centre angles of the open intervals of each circle that lie inside
-    another disc or outside a box side (NaN where there is none)."""
+    """The open intervals of each circle that lie inside another disc or outside a box
+    side, as (owner circle, centre angle) pairs: (F,) int and (F,) float, F ~ O(K)."""
     k = len(r)
-    out = np.full((k, k + 4), np.nan)
     if k == 0:
+        return np.zeros(0, int), np.zeros(0)
+    i, j = _overlapping_pairs(c, r)
+    dv = c[j] - c[i]  # c_j - c_i for the pair (i, j)
+    owners = [i, np.arange(k), np.arange(k), np.arange(k), np.arange(k)]
+    angles = [np.arctan2(dv[:, 1], dv[:, 0]), np.full(k, math.pi), np.zeros(k), np.full(k, -0.5 * math.pi),
+              np.full(k, 0.5 * math.pi)]
+    keep = [np.ones(len(i), bool), c[:, 0] - r < lo[0] - TOL_M, c[:, 0] + r > hi[0] + TOL_M,
+            c[:, 1] - r < lo[1] - TOL_M, c[:, 1] + r > hi[1] + TOL_M]
+    return (np.concatenate([o[m] for o, m in zip(owners, keep)]),
+            np.concatenate([a[m] for a, m in zip(angles, keep)]))
+
+
+def _overlapping_pairs(c, r):
+    """Ordered pairs (i, j), i != j, of discs that overlap by more than TOL_M (KD-tree)."""
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(c).query_pairs(2.0 * float(r.max()), output_type="ndarray")
+    if not len(pairs):
+        return np.zeros(0, int), np.zeros(0, int)
+    i, j = np.concatenate([pairs[:, 0], pairs[:, 1]]), np.concatenate([pairs[:, 1], pairs[:, 0]])
+    dv = c[j] - c[i]
+    over = np.hypot(dv[:, 0], dv[:, 1]) < r[i] + r[j] - TOL_M
+    return i[over], j[over]
+
+
+def _arcs_blocked(ci, start, sweep, owner, centre_angle, k):
+    """Whether each arc (circle ``ci``, ccw from ``start`` by ``sweep``) meets a forbidden
+    interval of its circle: one of the circle's interval centres lies inside the arc."""
+    order = np.argsort(owner, kind="stable")
+    owner, centre_angle = owner[order], centre_angle[order]
+    first = np.searchsorted(owner, np.arange(k + 1))
+    counts = np.diff(first)[ci]
+    arc = np.repeat(np.arange(len(ci)), counts)
+    idx = np.arange(len(arc)) - np.repeat(np.cumsum(counts) - counts, counts) + np.repeat(first[ci], counts)
+    t = np.mod(centre_angle[idx] - start[arc], TWO_PI)
+    hit = (t > 0.0) & (t < sweep[arc])
+    return np.bincount(arc[hit], minlength=len(ci)) > 0
+
+
+#: Pair distances per chunk of the exact segment test (bounds memory: ~100 MB).
+_CHUNK_PAIRS = 1 << 21
+#: Survivors of the sampled rejection at which the exact test takes over.
+_EXACT_TEST_SURVIVORS = 20_000
+
+
+def _segments_clear(P, Q, c, r, lo, hi) -> np.ndarray:
+    """Whether each segment [P, Q] keeps distance >= r - TOL_M from every centre: (S,) bool.
+
+    Exact, in O(S + K) memory per chunk. Two stages: (1) a rejection that can only be
+    right: points sampled along the segment (coarse to fine) that fall in a grid cell
+    lying wholly inside a disc prove the segment blocked; (2) the exact segment-centre
+    distance (the formula of :func:`toolkit.geometry.segment_point_distance`) for the
+    survivors, against the discs a KD-tree finds within reach of each segment.
+    """
+    alive = np.arange(len(P))
+    grid = _CoreGrid(c, r, lo, hi)
+    length = np.hypot(*(Q - P).T)
+    spacing = float(max(hi - lo)) / 8.0
+    while len(alive) > _EXACT_TEST_SURVIVORS and spacing >= grid.cell:
+        alive = alive[~grid.blocks(P[alive], Q[alive], length[alive], spacing)]
+        spacing /= 2.0
+    ok = np.zeros(len(P), bool)
+    ok[alive] = _exact_clear(P[alive], Q[alive], length[alive], c, r)
+    return ok
+
+
+class _CoreGrid:
+    """Cells (side ``cell``, m) lying wholly inside some disc by more than TOL_M."""
+
+    def __init__(self, c, r, lo, hi):
+        span = hi - lo
+        self.cell = float(max(r.min() / 4.0, float(max(span)) / 4096.0))
+        self.lo = lo
+        n = np.floor(span / self.cell).astype(int) + 1
+        self.core = np.zeros(n, bool)
+        half_diag = self.cell * math.sqrt(0.5)
+        for (cx, cy), rad in zip(c, r):
+            inner = rad - TOL_M - half_diag - 1e-9 * max(1.0, rad)
+            if inner <= 0:
+                continue
+            i0, i1 = (np.clip(np.floor((np.array([cx - inner, cx + inner]) - lo[0]) / self.cell), 0, n[0] - 1)
+                      .astype(int))
+            j0, j1 = (np.clip(np.floor((np.array([cy - inner, cy + inner]) - lo[1]) / self.cell), 0, n[1] - 1)
+                      .astype(int))
+            xs = lo[0] + (np.arange(i0, i1 + 1) + 0.5) * self.cell
+            ys = lo[1] + (np.arange(j0, j1 + 1) + 0.5) * self.cell
+            inside = np.hypot(xs[:, None] - cx, ys[None, :] - cy) <= inner
+            self.core[i0:i1 + 1, j0:j1 + 1] |= inside
+
+    def blocks(self, P, Q, length, spacing) -> np.ndarray:
+        """Segments with a sample point (every ``spacing`` m) in a core cell: (S,) bool."""
+        out = np.zeros(len(P), bool)
+        n = np.maximum(1, np.ceil(length / spacing)).astype(np.int64)
+        ends = np.cumsum(n)
+        flat = self.core.ravel()
+        top = np.array(self.core.shape) - 1
+        s0 = 0
+        while s0 < len(P):  # chunks of about _CHUNK_PAIRS sample points
+            s1 = max(s0 + 1, int(np.searchsorted(ends, (ends[s0 - 1] if s0 else 0) + _CHUNK_PAIRS, side="right")))
+            cnt = n[s0:s1]
+            start = np.cumsum(cnt) - cnt
+            g0 = (P[s0:s1] - self.lo) / self.cell  # in cells
+            step = (Q[s0:s1] - P[s0:s1]) / (self.cell * cnt[:, None])
+            k = np.arange(int(cnt.sum())) - np.repeat(start, cnt) + 0.5
+            x = np.repeat(g0, cnt, axis=0) + k[:, None] * np.repeat(step, cnt, axis=0)
+            inside = np.all((x >= 0.0) & (x < top + 1), axis=1)  # a point off the grid proves nothing
+            ix = np.minimum(np.maximum(x, 0.0), top).astype(np.int64)
+            hit = flat[ix[:, 0] * self.core.shape[1] + ix[:, 1]] & inside
+            out[s0:s1] = np.add.reduceat(hit, start) > 0
+            s0 = s1
         return out
-    dv = c[None, :, :] - c[:, None, :]  # c_j - c_i at [i, j]
-    d = np.hypot(dv[..., 0], dv[..., 1])
-    overlap = d < r[:, None] + r[None, :] - TOL_M
-    np.fill_diagonal(overlap, False)
-    out[:, :k] = np.where(overlap, np.arctan2(dv[..., 1], dv[..., 0]), np.nan)
-    out[:, k + 0] = np.where(c[:, 0] - r < lo[0] - TOL_M, math.pi, np.nan)
-    out[:, k + 1] = np.where(c[:, 0] + r > hi[0] + TOL_M, 0.0, np.nan)
-    out[:, k + 2] = np.where(c[:, 1] - r < lo[1] - TOL_M, -0.5 * math.pi, np.nan)
-    out[:, k + 3] = np.where(c[:, 1] + r > hi[1] + TOL_M, 0.5 * math.pi, np.nan)
-    return out
+
+
+def _exact_clear(P, Q, length, c, r) -> np.ndarray:
+    """Exact test of each segment against the discs within reach of it (KD-tree)."""
+    from scipy.spatial import cKDTree
+
+    ok = np.ones(len(P), bool)
+    if not len(P):
+        return ok
+    tree = cKDTree(c)
+    reach = 0.5 * length + float(r.max()) + 1e-6
+    mid = 0.5 * (P + Q)
+    step = max(1, _CHUNK_PAIRS // 64)
+    for s0 in range(0, len(P), step):
+        near = tree.query_ball_point(mid[s0:s0 + step], reach[s0:s0 + step], return_sorted=False)
+        cnt = np.fromiter((len(x) for x in near), dtype=np.int64, count=len(near))
+        if not cnt.sum():
+            continue
+        seg = np.repeat(np.arange(s0, s0 + len(near)), cnt)
+        obs = np.fromiter((j for x in near for j in x), dtype=np.int64, count=int(cnt.sum()))
+        # the arithmetic of geometry.segment_point_distance, pair by pair (same rounding)
+        ax, ay = P[seg, 0], P[seg, 1]
+        dx, dy = Q[seg, 0] - ax, Q[seg, 1] - ay
+        wx, wy = c[obs, 0] - ax, c[obs, 1] - ay
+        dd = dx * dx + dy * dy
+        t = (wx * dx + wy * dy) / np.where(dd > 0, dd, 1.0)
+        np.clip(t, 0.0, 1.0, out=t)
+        ex, ey = wx - t * dx, wy - t * dy
+        bad = np.sqrt(ex * ex + ey * ey) < r[obs] - TOL_M
+        ok[seg[bad]] = False
+    return ok
 
 
 @dataclass
@@ -286,7 +416,7 @@ def _build_graph(s, g, c, r, lo, hi) -> _Graph:
     P, Q, cp, ap, cq, aq = _tangent_candidates(s, g, c, r)
     ok = np.all((P >= lo - TOL_M) & (P <= hi + TOL_M) & (Q >= lo - TOL_M) & (Q <= hi + TOL_M), axis=1)
     if len(r):
-        ok &= np.all(segment_point_distance(P, Q, c) >= r - TOL_M, axis=1)
+        ok[ok] = _segments_clear(P[ok], Q[ok], c, r, lo, hi)
     P, Q, cp, ap, cq, aq = P[ok], Q[ok], cp[ok], ap[ok], cq[ok], aq[ok]
     m = len(P)
     # nodes: 0 start, 1 goal, then one per circle end of a valid segment
@@ -315,10 +445,8 @@ def _build_graph(s, g, c, r, lo, hi) -> _Graph:
         a_from, a_to = order[~single], order[nxt[~single]]
         sweep = np.mod(ang[a_to] - ang[a_from], TWO_PI)
         ci = circ[a_from]
-        fc = _forbidden_centres(c, r, lo, hi)[ci]  # (A, K+4)
-        with np.errstate(invalid="ignore"):
-            t = np.mod(fc - ang[a_from][:, None], TWO_PI)
-            bad = np.any((t > 0.0) & (t < sweep[:, None]), axis=1)
+        owner, centre_angle = _forbidden_centres(c, r, lo, hi)
+        bad = _arcs_blocked(ci, ang[a_from], sweep, owner, centre_angle, len(r))
         a_from, a_to, sweep, ci = a_from[~bad], a_to[~bad], sweep[~bad], ci[~bad]
         arc_w = r[ci] * sweep
     else:
