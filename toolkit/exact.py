@@ -64,7 +64,7 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from .geometry import Certificate, certify, path_length, segment_point_distance
+from .geometry import Certificate, certify, path_length
 from .errors import InputError, SolveError
 from .scenario import Scenario, ScenarioError
 

@@ -52,7 +52,18 @@ def polyline_point_distance(path: np.ndarray, c: np.ndarray) -> np.ndarray:
     c = np.asarray(c, dtype=float).reshape(-1, 2)
     if path.shape[-2] == 1:
         return np.sqrt(np.sum((path[..., 0, None, :] - c) ** 2, axis=-1))
+    if path.ndim == 2 and (len(path) - 1) * len(c) > _CHUNK_PAIRS:  # one long polyline: chunked, same values
+        step = max(1, _CHUNK_PAIRS // max(1, len(c)))
+        out = np.full(len(c), np.inf)
+        for s in range(0, len(path) - 1, step):
+            part = path[s:s + step + 1]
+            np.minimum(out, segment_point_distance(part[:-1], part[1:], c).min(axis=0), out=out)
+        return out
     return segment_point_distance(path[..., :-1, :], path[..., 1:, :], c).min(axis=-2)
+
+
+#: Segment-point pairs per chunk of :func:`polyline_point_distance` on one long polyline.
+_CHUNK_PAIRS = 1 << 20
 
 
 def path_length(path: np.ndarray) -> np.ndarray | float:

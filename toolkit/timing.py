@@ -321,10 +321,51 @@ def _turning_angles(p: np.ndarray) -> np.ndarray:
     return np.abs((np.diff(a) + np.pi) % (2 * np.pi) - np.pi)
 
 
-def _gaps(points: np.ndarray, centers: np.ndarray, radii: np.ndarray):
-    dv = points[:, None, :] - centers[None]
-    dist = np.hypot(dv[..., 0], dv[..., 1])
-    return dist - radii, dv / np.where(dist > 0, dist, 1.0)[..., None]
+#: The outward push of an obstacle is neglected beyond this many decay lengths (e^-40).
+_PUSH_CUTOFF = 40.0
+
+
+class _NearPairs:
+    """Point-obstacle pairs within reach, found with a KD-tree: O(pairs) memory, not O(N K)."""
+
+    def __init__(self, points: np.ndarray, centers: np.ndarray, radii: np.ndarray):
+        from scipy.spatial import cKDTree
+
+        self.points, self.centers, self.radii = points, centers, radii
+        self.tree = cKDTree(points)
+
+    def pairs(self, obstacles: np.ndarray, reach: np.ndarray):
+        """(point index, obstacle index, gap, unit direction obstacle -> point) of the pairs
+        whose gap (distance - inflated radius) is at most ``reach`` (m)."""
+        lists = self.tree.query_ball_point(self.centers[obstacles], self.radii[obstacles] + reach,
+                                           return_sorted=False)
+        cnt = np.fromiter((len(x) for x in lists), dtype=np.int64, count=len(lists))
+        ob = np.repeat(obstacles, cnt)
+        pt = np.fromiter((i for x in lists for i in x), dtype=np.int64, count=int(cnt.sum()))
+        dv = self.points[pt] - self.centers[ob]
+        dist = np.hypot(dv[:, 0], dv[:, 1])
+        return pt, ob, dist - self.radii[ob], dv / np.where(dist > 0, dist, 1.0)[:, None]
+
+    def push(self, offsets: np.ndarray) -> np.ndarray:
+        """(N, 2) sum of the smooth outward pushes ``m exp(-g / (8 m))`` (``m - g`` inside)."""
+        idx = np.flatnonzero(offsets > 0)
+        pt, ob, g, unit = self.pairs(idx, _PUSH_DECAY * _PUSH_CUTOFF * offsets[idx])
+        m = offsets[ob]
+        lam = _PUSH_DECAY * np.maximum(m, 1e-12)
+        # m exp(-g / (c m)) keeps the pushed gap g + push >= m everywhere (c > 1) without
+        # the kink of max(0, m - g)
+        push = np.where(g >= 0, m * np.exp(-np.maximum(g, 0.0) / lam), m - g)
+        n = len(self.points)
+        return np.column_stack([np.bincount(pt, push * unit[:, 0], minlength=n),
+                                np.bincount(pt, push * unit[:, 1], minlength=n)])
+
+    def deficit(self, need: np.ndarray, target: float) -> np.ndarray:
+        """Per obstacle, the largest ``need - gap`` over the points (-inf where none is short)."""
+        k = len(self.centers)
+        pt, ob, g, _ = self.pairs(np.arange(k), np.full(k, target + 1e-9))
+        out = np.full(k, -np.inf)
+        np.maximum.at(out, ob, need[pt] - g)
+        return out
 
 
 def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float = 0.05,
@@ -382,7 +423,7 @@ def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float 
         inset = 0.0
         iterations = 0
         if local is not None and len(centers):
-            g0, dir0 = _gaps(data, centers, radii)
+            near_data = _NearPairs(data, centers, radii)
             # clearance asked of the smoothed curve: the target, ramped down to 0 at the two
             # ends (an end may itself touch an inflated obstacle)
             ramp = max(3.0 * sigma, 0.01)
@@ -390,12 +431,7 @@ def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float 
         for iterations in range(1, max_offset_iter + 1):
             target_pts = data
             if offsets.size and np.any(offsets > 0):
-                # smooth outward push: m exp(-g / (c m)) keeps the pushed gap g + push >= m
-                # everywhere (c > 1) without the kink of max(0, m - g)
-                lam = _PUSH_DECAY * np.maximum(offsets, 1e-12)[None]
-                push = np.where(g0 >= 0, offsets[None] * np.exp(-np.maximum(g0, 0.0) / lam), offsets[None] - g0)
-                push = np.where(offsets[None] > 0, push, 0.0)
-                target_pts = data + np.sum(push[..., None] * dir0, axis=1)
+                target_pts = data + near_data.push(offsets)
             if inset > 0:
                 target_pts = np.clip(target_pts, lo + inset, hi - inset)
             if target_pts is not data:
@@ -405,8 +441,7 @@ def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float 
                 break
             changed = False
             if offsets.size:
-                g, _ = _gaps(sm, centers, radii)
-                deficit = np.max(need[:, None] - g, axis=0)
+                deficit = _NearPairs(sm, centers, radii).deficit(need, target)
                 short = deficit > 0
                 if np.any(short):
                     offsets = np.where(short, offsets + 1.2 * deficit, offsets)
