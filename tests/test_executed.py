@@ -45,9 +45,9 @@ def executed_samples(csv_path, wheel_base_m, per_interval=200):
 def independent_check(csv_path, scene_json):
     """(min clearance to any inflated obstacle, final distance to the goal, final wheel speeds)."""
     pts, last = executed_samples(csv_path, scene_json["robot"]["wheel_base"])
-    c = np.array([o["center"] for o in scene_json["obstacles"]], float)
+    c = np.array([o["center"] for o in scene_json["obstacles"]], float).reshape(-1, 2)
     r = np.array([o["radius"] for o in scene_json["obstacles"]], float) + scene_json.get("clearance", 0.0)
-    d = np.sqrt(((pts[:, None, :] - c[None]) ** 2).sum(-1)) - r[None]
+    d = np.sqrt(((pts[:, None, :] - c[None]) ** 2).sum(-1)) - r[None] if len(c) else np.full(1, np.inf)
     (x0, x1), (y0, y1) = scene_json["bounds"]["x"], scene_json["bounds"]["y"]
     inside = np.all((pts[:, 0] >= x0) & (pts[:, 0] <= x1) & (pts[:, 1] >= y0) & (pts[:, 1] <= y1))
     return float(d.min()), float(np.hypot(*(pts[-1] - np.array(scene_json["goal"])))), last, bool(inside)
@@ -164,3 +164,57 @@ def test_absurd_sample_time_is_refused_up_front(tmp_path, cluttered_path):
     r = _cli("profile", str(f), "--from", "ex.json", "--csv", "p.csv", cwd=tmp_path)
     assert r.returncode == 2 and "sample_time" in r.stderr and "rows" in r.stderr
     assert not (tmp_path / "p.csv").exists()
+
+
+# ----------------------------------------------------------------------------- 1 cm scenes (audit, misc)
+
+
+def _tiny_scenes(n, seed):
+    from toolkit.scenario import scenario_from_dict
+
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        size = float(rng.choice([0.01, 0.02]))
+        obs = [{"center": [float(x) for x in rng.uniform(0.3 * size, 0.7 * size, 2)],
+                "radius": float(rng.uniform(0.05, 0.2) * size)} for _ in range(int(rng.integers(0, 4)))]
+        d = {"bounds": {"x": [0, size], "y": [0, size]}, "start": [0.05 * size, 0.05 * size],
+             "goal": [0.95 * size, float(rng.uniform(0.05, 0.95)) * size], "obstacles": obs,
+             "clearance": float(rng.choice([0.0, 0.02 * size])), "robot": {"sample_time": float(rng.choice([0.2, 0.05]))}}
+        try:
+            sc = scenario_from_dict(d)
+            out.append((d, sc, exact_shortest_path(sc).path_m))
+        except ValueError:  # start or goal inside an obstacle, or no way through
+            continue
+    return out
+
+
+def _limits_hold_on_csv(csv, robot):
+    a = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
+    vr, vl = a[:, 6], a[:, 7]
+    ts = robot.sample_time_s
+    acc = np.concatenate([np.diff(np.r_[0.0, vr]), np.diff(np.r_[0.0, vl])]) / ts
+    return (np.abs(np.r_[vr, vl]).max() <= robot.max_wheel_speed_mps * (1 + 1e-9)
+            and np.abs(acc).max() <= robot.max_wheel_accel_mps2 * (1 + 1e-9))
+
+
+def test_one_cm_scenes_never_labelled_ok_beyond_the_limits(tmp_path):
+    """1-2 cm scenes: before the smoothing was scaled to the path, toppra broke the wheel
+    limits by up to 25x on them; every profile labelled ok must keep them (checked here on
+    the CSV), and most must now be ok."""
+    from toolkit.errors import ToolkitError
+
+    ok = 0
+    for i, (d, sc, path) in enumerate(_tiny_scenes(12, seed=1)):
+        try:
+            prof, chk, info = make_profile(path, sc, "toppra")
+        except ToolkitError:
+            continue  # a clear refusal (toppra found no parameterisation)
+        csv = tmp_path / f"t{i}.csv"
+        write_profile_csv(prof, csv)
+        if chk.ok:
+            ok += 1
+            assert _limits_hold_on_csv(csv, sc.robot), (i, d)
+            clear, goal_err, _, inside = independent_check(csv, d | {"robot": {"wheel_base": sc.robot.wheel_base_m}})
+            assert clear >= -1e-9 and goal_err <= 0.01 and inside
+    assert ok >= 8

@@ -59,6 +59,7 @@ def test_polyfit_on_a_ccw_circle_gives_omega_over_v_one_over_r(form):
 
 def test_non_monotone_path_raises_clear_error_and_parametric_works():
     path = arc_path(1.0, -math.pi / 2, math.pi / 2)  # a half circle: x goes out and back
+    path = path - [0.0, 0.1]  # the goal off the wall: the executed motion may overshoot it by ~20 um
     sc = free_scene(start=path[0], goal=path[-1])
     with pytest.raises(NotMonotoneError, match="not monotone in x.*parametric") as info:
         fit_reference(path, sc, form="y(x)")

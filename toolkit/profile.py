@@ -15,6 +15,21 @@ the interval averages of the continuous motion (to third order), so the sampled 
 their differences over ``Ts`` (accelerations) and second differences (jerks) stay within
 the continuous motion's bounds.
 
+Certified on what is executed: :func:`check_profile` with a scenario integrates the
+wheel columns exactly (constant speeds over each interval: arcs) from the first pose and
+certifies that continuous motion against the static obstacles, the bounds and the goal
+(:func:`toolkit.motion.certify_motion`). The time law is planned on a smoothed curve, and
+the arcs of the sampled commands cut its bends by about ``l^2 dkappa / 16`` (``l`` the
+distance per sample): 0.5 mm at Ts = 0.2 s, centimetres at 1 s. The choice made here
+(:class:`RetimingSettings`): toppra and ruckig profiles whose executed motion enters a
+clearance are re-timed on a curve smoothed with a margin grown by the measured
+intrusion; a run that drifts more than 1 cm from the goal gets closed-loop commands
+(:func:`toolkit.kinematics.track_arcs`). What still fails (a sample time too long for the
+scene, e.g. 5 s among the 28 circles of ``cluttered_28``) is returned with ``check.ok``
+False and the reason; the CLI exits 1. A sample time that would need more than
+``RetimingSettings.max_rows`` rows is refused up front (:class:`toolkit.errors.InputError`
+naming ``robot.sample_time``).
+
 Entry point: :func:`make_profile` with ``method="toppra" | "ruckig" | "polyfit"``.
 """
 from __future__ import annotations
@@ -47,6 +62,7 @@ from .timing import (
     ruckig_piecewise,
     TimingError,
     smooth_path,
+    default_gridpoints,
     toppra_time_law,
     validate_robot,
 )
@@ -64,6 +80,10 @@ __all__ = [
     "write_profile_csv",
     "read_profile_csv",
     "METHODS",
+    "certify_executed",
+    "executed_arcs",
+    "RetimingSettings",
+    "RETIMING",
 ]
 
 #: The CSV columns (DESIGN.md), in order.
@@ -535,18 +555,30 @@ def _smooth_info(sm: SmoothedPath) -> dict:
     }
 
 
+#: Finest toppra grid the re-runs of :func:`profile_toppra` go to.
+_MAX_GRIDPOINTS = 20_000
+
+
 def profile_toppra(path_m, scenario: Scenario, *, v_start: float = 0.0, v_end: float = 0.0,
                    accel: bool = True, smoothing_m: float = 0.05, gridpoints: int | None = None,
-                   margin: float = 1e-3, max_reruns: int = 3, smoothed: SmoothedPath | None = None,
+                   margin: float = 1e-3, max_reruns: int = 5, smoothed: SmoothedPath | None = None,
                    require_valid: bool = True):
     """Time-optimal wheel profile along the (smoothed, certified) path with toppra.
 
     Wheel speed and (unless ``accel=False``) wheel acceleration limits of the scenario's
     robot. The exported profile is checked; if it breaches a limit (toppra enforces them
     at gridpoints only) toppra is re-run with the limits tightened by the measured
-    overshoot, up to ``max_reruns`` times (``info["runs"]``). Defaults: one gridpoint per
-    7 mm of path (about 1000 on 7 m, ~20 ms), limits tightened by ``margin = 1e-3``.
-    ``v_start``, ``v_end``: body speeds at the ends (m/s).
+    overshoot and twice as many gridpoints, up to ``max_reruns`` times (``info["runs"]``);
+    a profile still beyond a limit is returned with ``check.ok`` False. Defaults: one
+    gridpoint per 7 mm of path (about 1000 on 7 m, ~20 ms), limits tightened by
+    ``margin = 1e-3``. ``v_start``, ``v_end``: body speeds at the ends (m/s).
+
+    What is certified is what the robot executes: the exact arcs of the sampled wheel
+    commands (:func:`check_profile` with the scenario), re-timed with a larger smoothing
+    margin or closed-loop commands until they keep the clearance and end within 1 cm of
+    the path's end (see :func:`_retimed`); ``info["executed"]`` is the certificate and
+    ``info["retiming"]`` the attempts. Where that fails (a sample time too long for the
+    scene's gaps), ``check.ok`` is False and ``check.reasons`` says why.
 
     Returns ``(profile, check, info)``.
     """
@@ -558,15 +590,17 @@ def profile_toppra(path_m, scenario: Scenario, *, v_start: float = 0.0, v_end: f
         init = _start_wheel_speeds(sm.curve, float(v_start), robot.wheel_base_m)
         speed_scale = accel_scale = 1.0
         runs = []
+        grid = default_gridpoints(sm.curve.u_end) if gridpoints is None else int(gridpoints)
         for attempt in range(int(max_reruns) + 1):
             law, tinfo = toppra_time_law(sm.curve, robot, v_start=v_start, v_end=v_end, accel=accel,
-                                         gridpoints=gridpoints, margin=margin, speed_scale=speed_scale,
+                                         gridpoints=grid, margin=margin, speed_scale=speed_scale,
                                          accel_scale=accel_scale)
             prof, sinfo = sample_time_law(sm.curve, law, law.duration, robot, param="u",
                                           v_end=tinfo["v_end_used_mps"], commands=commands)
             chk = check_profile(prof, robot, initial_wheel_speeds=init, scenario=ends,
                                 goal_tol_m=RETIMING.goal_tol_m)
-            runs.append({"speed_scale": speed_scale, "accel_scale": accel_scale, "duration_s": law.duration,
+            runs.append({"speed_scale": speed_scale, "accel_scale": accel_scale, "gridpoints": grid,
+                         "duration_s": law.duration,
                          "max_wheel_speed_mps": chk.max_wheel_speed_mps,
                          "max_wheel_accel_mps2": chk.max_wheel_accel_mps2})
             redo = False
@@ -578,6 +612,9 @@ def profile_toppra(path_m, scenario: Scenario, *, v_start: float = 0.0, v_end: f
                 redo = True
             if not redo:
                 break
+            # toppra keeps the limits at its gridpoints only: where the curvature changes
+            # faster than their spacing (a 1 cm scene), a finer grid is what helps
+            grid = min(_MAX_GRIDPOINTS, 2 * grid)
         info = {"method": "toppra", "duration_s": law.duration, "v_start_mps": float(v_start),
                 "v_end_mps": float(v_end), **tinfo, **sinfo, **_smooth_info(sm), "runs": runs,
                 "accel_limited": bool(accel)}

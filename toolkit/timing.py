@@ -321,6 +321,9 @@ def _turning_angles(p: np.ndarray) -> np.ndarray:
     return np.abs((np.diff(a) + np.pi) % (2 * np.pi) - np.pi)
 
 
+#: The smoothing sigma is at most the path length over this.
+_SIGMA_PER_LENGTH = 20.0
+
 #: The outward push of an obstacle is neglected beyond this many decay lengths (e^-40).
 _PUSH_CUTOFF = 40.0
 
@@ -382,7 +385,9 @@ def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float 
         path is closer to an obstacle than that (m), ramped to 0 over ``max(3 sigma, 1 cm)``
         at the two ends. The default 2 mm covers the drift (about 1 mm) of the exported
         arc commands from the curve (see :func:`toolkit.profile.sample_time_law`).
-    min_smoothing_m : smallest sigma tried before giving up.
+    min_smoothing_m : smallest sigma tried before giving up. Both sigmas are capped in
+        proportion to the path length (``L / 20`` and ``L / 80``): a 1 cm path is smoothed
+        over 0.5 mm, not 5 cm (which would shrink it toward its middle).
     require_valid : raise :class:`TimingError` if no certified curve is found, and
         ValueError if the planned path itself is not valid.
     """
@@ -393,6 +398,10 @@ def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float 
     seg = np.hypot(*np.diff(p, axis=0).T)
     s_p = np.concatenate([[0.0], np.cumsum(seg)])
     L = float(s_p[-1])
+    # a sigma comparable to the path would shrink it toward its middle (a tiny scene):
+    # at most L / 20, and the halving may go below min_smoothing_m in proportion
+    sigma = min(sigma, L / _SIGMA_PER_LENGTH)
+    min_smoothing_m = min(float(min_smoothing_m), L / (4.0 * _SIGMA_PER_LENGTH))
     kinks = _turning_angles(p)
     max_kink = float(kinks.max()) if len(kinks) else 0.0
 
