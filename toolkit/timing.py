@@ -362,13 +362,35 @@ class _NearPairs:
         return np.column_stack([np.bincount(pt, push * unit[:, 0], minlength=n),
                                 np.bincount(pt, push * unit[:, 1], minlength=n)])
 
-    def deficit(self, need: np.ndarray, target: float) -> np.ndarray:
-        """Per obstacle, the largest ``need - gap`` over the points (-inf where none is short)."""
+    def deficit(self, need: np.ndarray, target: float, cap: np.ndarray) -> np.ndarray:
+        """Per obstacle, the largest ``min(need, cap) - gap`` over the points (-inf where
+        none is short); ``cap`` (K,) is the clearance each obstacle can be asked for."""
         k = len(self.centers)
         pt, ob, g, _ = self.pairs(np.arange(k), np.full(k, target + 1e-9))
         out = np.full(k, -np.inf)
-        np.maximum.at(out, ob, need[pt] - g)
+        np.maximum.at(out, ob, np.minimum(need[pt], cap[ob]) - g)
         return out
+
+
+def _pinch_caps(centers: np.ndarray, radii: np.ndarray, target: float) -> np.ndarray:
+    """Per obstacle, the clearance the smoothed curve can be asked to keep from it: the
+    target, or a third of the gap to a neighbouring disc when that is narrower (a path
+    threading a gap cannot keep the target from both sides; asking it makes the pushes
+    of the two discs fight and the smoothing fail). Overlapping discs do not pinch."""
+    from scipy.spatial import cKDTree
+
+    cap = np.full(len(centers), float(target))
+    if len(centers) < 2 or target <= 0:
+        return cap
+    reach = radii + float(radii.max()) + 3.0 * target
+    for k, near in enumerate(cKDTree(centers).query_ball_point(centers, reach)):
+        near = np.asarray([j for j in near if j != k], dtype=int)
+        if len(near):
+            gap = np.hypot(*(centers[near] - centers[k]).T) - radii[near] - radii[k]
+            gap = gap[gap > 0]
+            if len(gap):
+                cap[k] = min(cap[k], float(gap.min()) / 3.0)
+    return cap
 
 
 def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float = 0.05,
@@ -433,6 +455,7 @@ def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float 
         iterations = 0
         if local is not None and len(centers):
             near_data = _NearPairs(data, centers, radii)
+            caps = _pinch_caps(centers, radii, target)
             # clearance asked of the smoothed curve: the target, ramped down to 0 at the two
             # ends (an end may itself touch an inflated obstacle)
             ramp = max(3.0 * sigma, 0.01)
@@ -450,7 +473,7 @@ def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float 
                 break
             changed = False
             if offsets.size:
-                deficit = _NearPairs(sm, centers, radii).deficit(need, target)
+                deficit = _NearPairs(sm, centers, radii).deficit(need, target, caps)
                 short = deficit > 0
                 if np.any(short):
                     offsets = np.where(short, offsets + 1.2 * deficit, offsets)
