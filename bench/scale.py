@@ -5,7 +5,7 @@ carry over between rows):
 1. `exact_shortest_path` on random scenes of 100, 300 and 1000 circles (radii 0.15-0.45 m,
    clearance 0.1 m, one circle per 1.7 m^2 of a square workspace, corner to corner);
 2. `make_profile(..., "toppra")` of the exact path across a 300 m x W m strip with 2000
-   circles (the exact path is computed first and not counted).
+   circles (the exact path is computed first, in another process, and not counted).
 
 Columns: wall time, CPU time of the process (the fair figure on a loaded machine),
 tracemalloc peak (numpy and Python allocations during the call) and the process's
@@ -22,6 +22,7 @@ import os
 import resource
 import subprocess
 import sys
+import tempfile
 import time
 import tracemalloc
 from pathlib import Path
@@ -30,6 +31,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
+import numpy as np  # noqa: E402
 from _common import fmt_num, print_table  # noqa: E402
 
 #: Workspace area per obstacle (m^2), as in data/cluttered_28.json (48 m^2, 28 circles).
@@ -64,7 +66,7 @@ def _measure(fn):
     return out, {"wall_s": wall, "cpu_s": cpu, "traced_peak_mb": peak / 1e6, "error": error}
 
 
-def _one(kind: str, n: int, seed: int, width_m: float) -> dict:
+def _one(kind: str, n: int, seed: int, width_m: float, path_file: str) -> dict:
     from toolkit.exact import exact_shortest_path
 
     if kind == "exact":
@@ -72,11 +74,14 @@ def _one(kind: str, n: int, seed: int, width_m: float) -> dict:
         ex, row = _measure(lambda: exact_shortest_path(sc))
         if ex is not None:
             row.update(length_m=ex.length_m, nodes=ex.graph_nodes, edges=ex.graph_edges)
+    elif kind == "path":  # the exact path of the strip, saved for the profiling row
+        np.save(path_file, exact_shortest_path(_strip_scene(n, 300.0, width_m, seed)).path_m)
+        return {}
     else:
         from toolkit.profile import make_profile
 
         sc = _strip_scene(n, 300.0, width_m, seed)
-        path = exact_shortest_path(sc).path_m
+        path = np.load(path_file)
         res, row = _measure(lambda: make_profile(path, sc, "toppra"))
         row["length_m"] = float(sum(math.hypot(*(b - a)) for a, b in zip(path[:-1], path[1:])))
         if res is not None:
@@ -87,9 +92,9 @@ def _one(kind: str, n: int, seed: int, width_m: float) -> dict:
     return row
 
 
-def _child(kind: str, n: int, seed: int, width_m: float) -> dict:
+def _child(kind: str, n: int, seed: int, width_m: float, path_file: str = "") -> dict:
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    cmd = [sys.executable, __file__, "--one", kind, str(n), str(seed), str(width_m)]
+    cmd = [sys.executable, __file__, "--one", kind, str(n), str(seed), str(width_m), path_file]
     r = subprocess.run(cmd, capture_output=True, text=True, env=env)
     if r.returncode != 0:
         return {"error": (r.stderr.strip().splitlines() or ["failed"])[-1]}
@@ -102,11 +107,11 @@ def main() -> None:
     ap.add_argument("--profile-obstacles", type=int, nargs="*", default=[2000])
     ap.add_argument("--width", type=float, default=16.0, help="strip width (m) of the profiling scene")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--one", nargs=4, help=argparse.SUPPRESS)
+    ap.add_argument("--one", nargs=5, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
-        kind, n, seed, width = args.one
-        print(json.dumps(_one(kind, int(n), int(seed), float(width))))
+        kind, n, seed, width, path_file = args.one
+        print(json.dumps(_one(kind, int(n), int(seed), float(width), path_file)))
         return
     rows = []
     for n in args.exact:
@@ -119,7 +124,10 @@ def main() -> None:
     print()
     rows = []
     for n in args.profile_obstacles:
-        r = _child("profile", n, args.seed, args.width)
+        with tempfile.TemporaryDirectory() as tmp:  # the exact path in its own process: not counted
+            path_file = str(Path(tmp) / "path.npy")
+            r = _child("path", n, args.seed, args.width, path_file)
+            r = r if r.get("error") else _child("profile", n, args.seed, args.width, path_file)
         rows.append([n, fmt_num(r.get("length_m"), 1), r.get("rows", ""), r.get("ok", ""),
                      fmt_num(r.get("executed_clearance_m"), 4), fmt_num(r.get("wall_s"), 2), fmt_num(r.get("cpu_s"), 2),
                      fmt_num(r.get("traced_peak_mb"), 0), fmt_num(r.get("max_rss_mb"), 0),

@@ -218,3 +218,27 @@ def test_one_cm_scenes_never_labelled_ok_beyond_the_limits(tmp_path):
             clear, goal_err, _, inside = independent_check(csv, d | {"robot": {"wheel_base": sc.robot.wheel_base_m}})
             assert clear >= -1e-9 and goal_err <= 0.01 and inside
     assert ok >= 8
+
+
+def test_path_threading_a_pinch_is_smoothed_and_certified():
+    """Two discs 0.1-2 mm apart with the exact path threading the gap: asking the smoothed
+    curve for the 2 mm target from both sides made the pushes fight (TimingError); the
+    target is now capped by the gap. Checked independently on dense curve samples."""
+    from toolkit.scenario import scenario_from_dict
+    from toolkit.timing import smooth_path
+
+    d = {"bounds": {"x": [0, 4], "y": [0, 3]}, "start": [0.33531726234231674, 0.5869517782872222],
+         "goal": [3.8071321048661715, 2.725366897235354],
+         "obstacles": [{"center": [2.0, 1.5], "radius": 0.48108015370030976},
+                       {"center": [2.1898627211788795, 2.195434034936013], "radius": 0.2378056554545332},
+                       {"center": [2.9233159579649817, 2.4996060565703964], "radius": 0.1287273892695371},
+                       {"center": [2.0895145386255587, 2.2624010574509836], "radius": 0.11060593497168436}]}
+    sc = scenario_from_dict(d)
+    path = exact_shortest_path(sc).path_m
+    sm = smooth_path(path, sc)
+    pts = sm.curve(np.linspace(0.0, sm.curve.u_end, 200_001))
+    c = np.array([o["center"] for o in d["obstacles"]])
+    r = np.array([o["radius"] for o in d["obstacles"]])
+    gap = np.sqrt(((pts[:, None, :] - c[None]) ** 2).sum(-1)) - r
+    assert gap.min() >= -1e-7
+    assert np.all(pts >= [0, 0]) and np.all(pts <= [4, 3])
