@@ -499,16 +499,18 @@ def _retimed(build: Callable, path_m, scenario: Scenario, smoothing_m: float, sm
     (``build`` passes ``scenario=ends`` to :func:`check_profile`); where it enters an
     obstacle's clearance the path is smoothed again with a larger margin and re-timed
     (:class:`RetimingSettings`). A curve given by the caller (``smoothed``) is not
-    re-smoothed. The last attempt is returned with its executed certificate; when it is
-    still not safe, ``check.ok`` is False and ``check.reasons`` says why.
+    re-smoothed. The first ok attempt is returned with its executed certificate (or, if
+    none is, the one that came closest: ``check.ok`` is False and ``check.reasons`` says
+    why); ``info["retiming"]`` lists every attempt.
     """
     ends = _ends_scenario(path_m, scenario)
     target = RETIMING.clearance_target_m
     sm = _smoothed(path_m, scenario, smoothing_m, smoothed, require_valid, target)
-    attempts = []
+    attempts, results = [], []
     commands = "average"
     while True:
         prof, chk, info = build(sm, ends, commands)
+        results.append((prof, chk, info))
         attempts.append({"clearance_target_m": target, "commands": commands, "executed_valid": chk.executed_valid,
                          "executed_min_clearance_m": _finite_or_none(chk.executed_min_clearance_m),
                          "executed_goal_error_m": chk.executed_goal_error_m})
@@ -529,6 +531,9 @@ def _retimed(build: Callable, path_m, scenario: Scenario, smoothing_m: float, sm
         except (TimingError, ValueError) as exc:  # no certified smoothing with that margin, or a cusp
             attempts.append({"clearance_target_m": target, "failed": str(exc)})
             break
+    # the last attempt when it is ok; else the one that came closest
+    prof, chk, info = max(reversed(results), key=lambda r: (r[1].ok, bool(r[1].executed_valid), min(
+        r[1].executed_min_clearance_m, RETIMING.goal_tol_m - r[1].executed_goal_error_m)))
     mc = certify_executed(prof, ends, goal_tol_m=RETIMING.goal_tol_m)
     info.update(executed=mc.to_dict(), retiming=attempts)
     return prof, chk, info
@@ -604,11 +609,13 @@ def profile_toppra(path_m, scenario: Scenario, *, v_start: float = 0.0, v_end: f
                          "max_wheel_speed_mps": chk.max_wheel_speed_mps,
                          "max_wheel_accel_mps2": chk.max_wheel_accel_mps2})
             redo = False
+            # closed-loop commands perturb the speeds beyond the law's: tighten with room
+            extra = 1e-4 if commands == "average" else 1e-2
             if chk.speed_violations:
-                speed_scale /= (chk.max_wheel_speed_mps / robot.max_wheel_speed_mps) * (1 + 1e-4)
+                speed_scale /= (chk.max_wheel_speed_mps / robot.max_wheel_speed_mps) * (1 + extra)
                 redo = True
             if accel and chk.accel_violations:
-                accel_scale /= (chk.max_wheel_accel_mps2 / robot.max_wheel_accel_mps2) * (1 + 1e-4)
+                accel_scale /= (chk.max_wheel_accel_mps2 / robot.max_wheel_accel_mps2) * (1 + extra)
                 redo = True
             if not redo:
                 break
