@@ -233,9 +233,17 @@ def _ipopt_options(max_iter: int, extra: Mapping[str, Any] | None) -> dict:
     return opts
 
 
-def _solve(init: np.ndarray, scenario: Scenario, seg: np.ndarray, obs: np.ndarray, *,
-           formulation: str, margin_m: float, max_turn_rad: float | None,
-           ipopt_opts: dict) -> tuple[np.ndarray, str, int]:
+def _solve(init: np.ndarray, scenario: Scenario, seg: np.ndarray, obs: np.ndarray,
+           **kwargs: Any) -> tuple[np.ndarray, str, int]:
+    """:func:`_solve_ipopt` at a solve boundary: a Ctrl-C anywhere in CasADi (set-up or
+    IPOPT, which would swallow it into a status) stops the command."""
+    with solve_boundary():
+        return _solve_ipopt(init, scenario, seg, obs, **kwargs)
+
+
+def _solve_ipopt(init: np.ndarray, scenario: Scenario, seg: np.ndarray, obs: np.ndarray, *,
+                 formulation: str, margin_m: float, max_turn_rad: float | None,
+                 ipopt_opts: dict) -> tuple[np.ndarray, str, int]:
     """One IPOPT solve from waypoints ``init`` (M, 2) with the pairs (seg[j], obs[j]).
 
     Returns (waypoints (M, 2) at the last iterate, return status, iterations).
@@ -296,11 +304,10 @@ def _solve(init: np.ndarray, scenario: Scenario, seg: np.ndarray, obs: np.ndarra
 
     opti.set_initial(x, init[1:-1])
     opti.solver("ipopt", {"print_time": False, "expand": True}, ipopt_opts)
-    with solve_boundary():  # Ctrl-C inside IPOPT stops the command, not only this solve
-        try:
-            opti.solve()
-        except RuntimeError:
-            pass  # the status says why; the last iterate is in opti.debug
+    try:
+        opti.solve()
+    except RuntimeError:
+        pass  # the status says why; the last iterate is in opti.debug
     stats = opti.stats()
     status = str(stats.get("return_status", "Unknown"))
     iters = int(stats.get("iter_count", 0))
