@@ -116,6 +116,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .geometry import certify, path_length, segment_point_distance
+from .interrupt import solve_boundary
 from .scenario import Scenario
 
 __all__ = ["RefineResult", "refine", "resample_polyline", "turning_angles", "densify_polyline"]
@@ -232,9 +233,17 @@ def _ipopt_options(max_iter: int, extra: Mapping[str, Any] | None) -> dict:
     return opts
 
 
-def _solve(init: np.ndarray, scenario: Scenario, seg: np.ndarray, obs: np.ndarray, *,
-           formulation: str, margin_m: float, max_turn_rad: float | None,
-           ipopt_opts: dict) -> tuple[np.ndarray, str, int]:
+def _solve(init: np.ndarray, scenario: Scenario, seg: np.ndarray, obs: np.ndarray,
+           **kwargs: Any) -> tuple[np.ndarray, str, int]:
+    """:func:`_solve_ipopt` at a solve boundary: a Ctrl-C anywhere in CasADi (set-up or
+    IPOPT, which would swallow it into a status) stops the command."""
+    with solve_boundary():
+        return _solve_ipopt(init, scenario, seg, obs, **kwargs)
+
+
+def _solve_ipopt(init: np.ndarray, scenario: Scenario, seg: np.ndarray, obs: np.ndarray, *,
+                 formulation: str, margin_m: float, max_turn_rad: float | None,
+                 ipopt_opts: dict) -> tuple[np.ndarray, str, int]:
     """One IPOPT solve from waypoints ``init`` (M, 2) with the pairs (seg[j], obs[j]).
 
     Returns (waypoints (M, 2) at the last iterate, return status, iterations).

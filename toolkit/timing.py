@@ -321,10 +321,76 @@ def _turning_angles(p: np.ndarray) -> np.ndarray:
     return np.abs((np.diff(a) + np.pi) % (2 * np.pi) - np.pi)
 
 
-def _gaps(points: np.ndarray, centers: np.ndarray, radii: np.ndarray):
-    dv = points[:, None, :] - centers[None]
-    dist = np.hypot(dv[..., 0], dv[..., 1])
-    return dist - radii, dv / np.where(dist > 0, dist, 1.0)[..., None]
+#: The smoothing sigma is at most the path length over this.
+_SIGMA_PER_LENGTH = 20.0
+
+#: The outward push of an obstacle is neglected beyond this many decay lengths (e^-40).
+_PUSH_CUTOFF = 40.0
+
+
+class _NearPairs:
+    """Point-obstacle pairs within reach, found with a KD-tree: O(pairs) memory, not O(N K)."""
+
+    def __init__(self, points: np.ndarray, centers: np.ndarray, radii: np.ndarray):
+        from scipy.spatial import cKDTree
+
+        self.points, self.centers, self.radii = points, centers, radii
+        self.tree = cKDTree(points)
+
+    def pairs(self, obstacles: np.ndarray, reach: np.ndarray):
+        """(point index, obstacle index, gap, unit direction obstacle -> point) of the pairs
+        whose gap (distance - inflated radius) is at most ``reach`` (m)."""
+        lists = self.tree.query_ball_point(self.centers[obstacles], self.radii[obstacles] + reach,
+                                           return_sorted=False)
+        cnt = np.fromiter((len(x) for x in lists), dtype=np.int64, count=len(lists))
+        ob = np.repeat(obstacles, cnt)
+        pt = np.fromiter((i for x in lists for i in x), dtype=np.int64, count=int(cnt.sum()))
+        dv = self.points[pt] - self.centers[ob]
+        dist = np.hypot(dv[:, 0], dv[:, 1])
+        return pt, ob, dist - self.radii[ob], dv / np.where(dist > 0, dist, 1.0)[:, None]
+
+    def push(self, offsets: np.ndarray) -> np.ndarray:
+        """(N, 2) sum of the smooth outward pushes ``m exp(-g / (8 m))`` (``m - g`` inside)."""
+        idx = np.flatnonzero(offsets > 0)
+        pt, ob, g, unit = self.pairs(idx, _PUSH_DECAY * _PUSH_CUTOFF * offsets[idx])
+        m = offsets[ob]
+        lam = _PUSH_DECAY * np.maximum(m, 1e-12)
+        # m exp(-g / (c m)) keeps the pushed gap g + push >= m everywhere (c > 1) without
+        # the kink of max(0, m - g)
+        push = np.where(g >= 0, m * np.exp(-np.maximum(g, 0.0) / lam), m - g)
+        n = len(self.points)
+        return np.column_stack([np.bincount(pt, push * unit[:, 0], minlength=n),
+                                np.bincount(pt, push * unit[:, 1], minlength=n)])
+
+    def deficit(self, need: np.ndarray, target: float, cap: np.ndarray) -> np.ndarray:
+        """Per obstacle, the largest ``min(need, cap) - gap`` over the points (-inf where
+        none is short); ``cap`` (K,) is the clearance each obstacle can be asked for."""
+        k = len(self.centers)
+        pt, ob, g, _ = self.pairs(np.arange(k), np.full(k, target + 1e-9))
+        out = np.full(k, -np.inf)
+        np.maximum.at(out, ob, np.minimum(need[pt], cap[ob]) - g)
+        return out
+
+
+def _pinch_caps(centers: np.ndarray, radii: np.ndarray, target: float) -> np.ndarray:
+    """Per obstacle, the clearance the smoothed curve can be asked to keep from it: the
+    target, or a third of the gap to a neighbouring disc when that is narrower (a path
+    threading a gap cannot keep the target from both sides; asking it makes the pushes
+    of the two discs fight and the smoothing fail). Overlapping discs do not pinch."""
+    from scipy.spatial import cKDTree
+
+    cap = np.full(len(centers), float(target))
+    if len(centers) < 2 or target <= 0:
+        return cap
+    reach = radii + float(radii.max()) + 3.0 * target
+    for k, near in enumerate(cKDTree(centers).query_ball_point(centers, reach)):
+        near = np.asarray([j for j in near if j != k], dtype=int)
+        if len(near):
+            gap = np.hypot(*(centers[near] - centers[k]).T) - radii[near] - radii[k]
+            gap = gap[gap > 0]
+            if len(gap):
+                cap[k] = min(cap[k], float(gap.min()) / 3.0)
+    return cap
 
 
 def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float = 0.05,
@@ -341,7 +407,9 @@ def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float 
         path is closer to an obstacle than that (m), ramped to 0 over ``max(3 sigma, 1 cm)``
         at the two ends. The default 2 mm covers the drift (about 1 mm) of the exported
         arc commands from the curve (see :func:`toolkit.profile.sample_time_law`).
-    min_smoothing_m : smallest sigma tried before giving up.
+    min_smoothing_m : smallest sigma tried before giving up. Both sigmas are capped in
+        proportion to the path length (``L / 20`` and ``L / 80``): a 1 cm path is smoothed
+        over 0.5 mm, not 5 cm (which would shrink it toward its middle).
     require_valid : raise :class:`TimingError` if no certified curve is found, and
         ValueError if the planned path itself is not valid.
     """
@@ -352,6 +420,10 @@ def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float 
     seg = np.hypot(*np.diff(p, axis=0).T)
     s_p = np.concatenate([[0.0], np.cumsum(seg)])
     L = float(s_p[-1])
+    # a sigma comparable to the path would shrink it toward its middle (a tiny scene):
+    # at most L / 20, and the halving may go below min_smoothing_m in proportion
+    sigma = min(sigma, L / _SIGMA_PER_LENGTH)
+    min_smoothing_m = min(float(min_smoothing_m), L / (4.0 * _SIGMA_PER_LENGTH))
     kinks = _turning_angles(p)
     max_kink = float(kinks.max()) if len(kinks) else 0.0
 
@@ -382,7 +454,8 @@ def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float 
         inset = 0.0
         iterations = 0
         if local is not None and len(centers):
-            g0, dir0 = _gaps(data, centers, radii)
+            near_data = _NearPairs(data, centers, radii)
+            caps = _pinch_caps(centers, radii, target)
             # clearance asked of the smoothed curve: the target, ramped down to 0 at the two
             # ends (an end may itself touch an inflated obstacle)
             ramp = max(3.0 * sigma, 0.01)
@@ -390,12 +463,7 @@ def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float 
         for iterations in range(1, max_offset_iter + 1):
             target_pts = data
             if offsets.size and np.any(offsets > 0):
-                # smooth outward push: m exp(-g / (c m)) keeps the pushed gap g + push >= m
-                # everywhere (c > 1) without the kink of max(0, m - g)
-                lam = _PUSH_DECAY * np.maximum(offsets, 1e-12)[None]
-                push = np.where(g0 >= 0, offsets[None] * np.exp(-np.maximum(g0, 0.0) / lam), offsets[None] - g0)
-                push = np.where(offsets[None] > 0, push, 0.0)
-                target_pts = data + np.sum(push[..., None] * dir0, axis=1)
+                target_pts = data + near_data.push(offsets)
             if inset > 0:
                 target_pts = np.clip(target_pts, lo + inset, hi - inset)
             if target_pts is not data:
@@ -405,8 +473,7 @@ def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float 
                 break
             changed = False
             if offsets.size:
-                g, _ = _gaps(sm, centers, radii)
-                deficit = np.max(need[:, None] - g, axis=0)
+                deficit = _NearPairs(sm, centers, radii).deficit(need, target, caps)
                 short = deficit > 0
                 if np.any(short):
                     offsets = np.where(short, offsets + 1.2 * deficit, offsets)
