@@ -13,12 +13,13 @@ import toolkit.cli as cli
 from toolkit import _io
 from toolkit.cli import main
 from toolkit.errors import InputError, SolveError
+from toolkit.timing import TimingError
 from toolkit.scenario import Circle, MovingObstacle, Robot, Scenario, ScenarioError, load_scenario
 
 SPARSE = "data/sparse_3.json"
 ONE = {"name": "one", "bounds": {"x": [0, 10], "y": [0, 10]}, "start": [1, 5], "goal": [9, 5], "clearance": 0.1,
        "obstacles": [{"center": [5, 5], "radius": 1.0}]}
-# a valid path through a 1e-6 m gap between two circles: no smoothing can keep it (TimingError)
+# a valid path through a 1e-6 m gap between two circles
 GAP = {"name": "gap", "bounds": {"x": [0, 10], "y": [0, 10]}, "start": [1, 5], "goal": [9, 5],
        "obstacles": [{"center": [5, 4 - 0.5e-6], "radius": 1}, {"center": [5, 6 + 0.5e-6], "radius": 1}]}
 GAP_PATH = {"path_m": [[1, 5], [4, 5.0], [5, 5.0000001], [6, 5], [9, 5]]}
@@ -43,9 +44,33 @@ def test_input_error_is_exit_2_and_solve_error_exit_1(write_json, tmp_path, caps
     scen, res = write_json(GAP, "gap.json"), write_json(GAP_PATH, "gap_path.json")
     csv = tmp_path / "p.csv"
     csv.write_text("precious\n")
-    assert main(["profile", str(scen), "--from", str(res), "--csv", str(csv)]) == 1  # TimingError
+
+    def no_law(*args, **kwargs):
+        raise TimingError("toppra found no parameterisation")
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr("toolkit.profile.make_profile", no_law)
+        assert main(["profile", str(scen), "--from", str(res), "--csv", str(csv)]) == 1  # a SolveError
     assert one_line(capsys.readouterr().err).startswith("path-toolkit profile: ")
     assert csv.read_text() == "precious\n"  # the old file is untouched by the failed run
+
+
+def test_a_straight_path_through_a_micrometre_gap_profiles_and_stays_in_it(write_json, tmp_path, capsys):
+    scen, res = write_json(GAP, "gap.json"), write_json(GAP_PATH, "gap_path.json")
+    csv = tmp_path / "p.csv"
+    assert main(["profile", str(scen), "--from", str(res), "--csv", str(csv)]) == 0
+    rows = np.loadtxt(csv, delimiter=",", skiprows=1)
+    t, x, y, th, vr, vl = rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 6], rows[:, 7]
+    D = 0.39  # the default wheel base (m)
+    s = np.linspace(0.0, 1.0, 201)[None, :] * np.diff(t)[:, None]  # dense times inside each interval
+    v, w = ((vr + vl) / 2)[:-1, None], ((vr - vl) / D)[:-1, None]
+    straight = np.abs(w) < 1e-12
+    ws = np.where(straight, 1.0, w)
+    th0 = th[:-1, None]
+    px = np.where(straight, x[:-1, None] + v * s * np.cos(th0), x[:-1, None] + v / ws * (np.sin(th0 + w * s) - np.sin(th0)))
+    py = np.where(straight, y[:-1, None] + v * s * np.sin(th0), y[:-1, None] - v / ws * (np.cos(th0 + w * s) - np.cos(th0)))
+    for cy in (4 - 0.5e-6, 6 + 0.5e-6):  # the executed motion, between samples too, keeps out of both discs
+        assert np.min(np.hypot(px - 5.0, py - cy)) >= 1.0 - 1e-9
 
 
 def test_internal_error_is_exit_3_one_line_traceback_with_debug(monkeypatch, capsys):

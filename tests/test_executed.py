@@ -153,10 +153,16 @@ def test_cli_audit_reproduction(tmp_path):
 def test_absurd_sample_time_is_refused_up_front(tmp_path, cluttered_path):
     from toolkit.errors import InputError
 
+    # Far too small to load at all: the scenario refuses it (its lower bound on the rows).
     scene = _scene_json(1e-9)
     f = tmp_path / "s.json"
     f.write_text(json.dumps(scene))
-    sc = load_scenario(f)
+    with pytest.raises(InputError, match=r"robot\.sample_time.*rows"):
+        load_scenario(f)
+    # Small enough to load, too small to profile the actual path: make_profile refuses it.
+    g = tmp_path / "g.json"
+    g.write_text(json.dumps(_scene_json(1e-6)))
+    sc = load_scenario(g)
     for method in ("toppra", "ruckig", "polyfit"):
         with pytest.raises(InputError, match=r"robot\.sample_time.*rows"):
             make_profile(cluttered_path, sc, method)

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from toolkit.generate import random_scenario
-from toolkit.interrupt import solve_boundary
+from toolkit.interrupt import INTERRUPT_STATUSES, solve_boundary
 from toolkit.scenario import save_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -47,9 +47,11 @@ def big_scene(tmp_path_factory):
 
 
 def test_ctrl_c_during_refine_exits_130_and_writes_nothing(big_scene, tmp_path):
+    """SIGINT at several moments of a refine. A signal that arrives after the run ended is a
+    miss (a normal IPOPT status); a swallowed one would show as an interrupt status."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     inside_ipopt = 0
-    for delay in (1.2, 1.6, 2.0):
+    for delay in (0.9, 1.2, 1.5, 1.8, 2.1):
         out = tmp_path / f"r{delay}.json"
         p = subprocess.Popen([sys.executable, "-m", "toolkit.cli", "plan", str(big_scene), "--refine", "--iters", "5",
                               "--pop", "10", "--out", str(out)], cwd=tmp_path, env=env, text=True,
@@ -57,9 +59,12 @@ def test_ctrl_c_during_refine_exits_130_and_writes_nothing(big_scene, tmp_path):
                              preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         time.sleep(delay)
         p.send_signal(signal.SIGINT)
-        _, err = p.communicate(timeout=120)
-        assert p.returncode == 130, err[-500:]
-        assert not out.exists() and not list(tmp_path.glob(".*.tmp"))
+        stdout, err = p.communicate(timeout=120)
         assert "Traceback" not in err
+        assert not list(tmp_path.glob(".*.tmp"))
+        if p.returncode != 130:  # finished before the signal: never with an interrupt status
+            assert not any(s in stdout for s in (*INTERRUPT_STATUSES, "NonIpopt_Exception_Thrown")), stdout
+            continue
+        assert not out.exists()
         inside_ipopt += "KeyboardInterrupt" in err  # CasADi reports the interrupt it caught
     assert inside_ipopt >= 1  # at least one try really landed inside IPOPT

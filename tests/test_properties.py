@@ -530,10 +530,6 @@ def test_make_profile_raises_only_toolkit_errors(data, method):
     _profile_case(data, method)
 
 
-@pytest.mark.xfail(reason="W1 (issue 10): make_profile certifies the smoothed curve, not the motion its wheel "
-                          "commands execute; found here: 0.6 mm into an obstacle at Ts = 0.5 s, 1.1 mm out of "
-                          "the bounds. Certification of the executed motion is the executed branch's: drop this "
-                          "mark once it is merged.", strict=False)
 @cli_settings(max(N_PYTHON // 2, 25))
 @given(data=st.data(), method=st.sampled_from(["toppra", "ruckig"]))
 def test_make_profile_valid_means_the_executed_motion_is_valid(data, method):
@@ -555,8 +551,6 @@ W1_CASES = [  # found by the property above (ci profile); toppra, the exact path
 ]
 
 
-@pytest.mark.xfail(reason="W1: the executed motion is not certified on this branch (the executed branch's "
-                          "fix); strict: an XPASS after the merge says to drop this mark", strict=True)
 @pytest.mark.parametrize("case", range(len(W1_CASES)))
 def test_w1_cases_found_by_the_property_suite(case):
     from toolkit.export import profile_csv_text

@@ -26,7 +26,7 @@ _EXPORTS = {
     "UnreachableError": "exact", "refine": "refine",
     "smooth_path": "timing", "toppra_time_law": "timing", "TimingError": "timing",
     "fit_reference": "reference", "NotMonotoneError": "reference",
-    "make_profile": "profile", "check_profile": "profile", "write_profile_csv": "profile",
+    "make_profile": "profile", "certify_executed": "profile", "check_profile": "profile", "write_profile_csv": "profile",
     "read_profile_csv": "profile", "WheelProfile": "profile",
     "run_avoidance": "dynamic", "nominal_trajectory": "dynamic", "random_encounter": "dynamic",
     "draw_scenario": "plot", "plot_paths": "plot", "plot_convergence": "plot", "plot_wheel_profile": "plot",
