@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from toolkit.exact import exact_shortest_path
 from toolkit.geometry import certify, path_length, segment_point_distance
 from toolkit.refine import (
     RefineResult,
@@ -124,13 +125,19 @@ def test_no_obstacles_gives_the_straight_line():
 
 def test_paper_like_paths_never_longer_and_valid():
     scen = _paper_like()
+    exact = exact_shortest_path(scen).length_m
     for p in _random_valid_paths(scen, 6):
         res = refine(p, scen)
         assert res.refined, res.reason
         assert res.valid and certify(res.path_m, scen).valid
         assert res.length_m <= path_length(p)
-        # at least as long as the straight line, and much shorter than these detours
-        assert res.length_m >= math.dist(scen.start_m, scen.goal_m)
+        # never below the global optimum (a shorter "valid" path would cut an obstacle)
+        assert res.length_m >= exact - 1e-6
+        # locally shortest: pulled taut against some obstacle, and refining it again
+        # finds nothing shorter (a non-optimising refine fails both)
+        assert res.min_clearance_m < 1e-4
+        again = refine(res.path_m, scen)
+        assert again.length_m >= res.length_m - 1e-6 * res.length_m
 
 
 # ----------------------------------------------------------------------------- continuous clearance

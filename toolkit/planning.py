@@ -49,6 +49,7 @@ import numpy as np
 from .geometry import Certificate, certify, path_length
 from .optimizers import OptimizeResult, get_optimizer
 from .paths import spline_paths
+from .pipeline import PipelineSettings
 from .scenario import Scenario
 
 __all__ = ["PathCost", "PlanResult", "plan", "FORMULATIONS", "free_space_init"]
@@ -263,9 +264,11 @@ class _FeasibleArchive:
         self.iteration = 0
         self.found_at = 0
         self.history: list[float] = []
+        self.evaluated: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (X, cost, feasible) per call
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
         f, length, feasible = self.cost.evaluate(X)
+        self.evaluated.append((X, f, feasible))
         if feasible.any():
             k = int(np.argmin(np.where(feasible, length, np.inf)))
             if length[k] < self.best_length:
@@ -329,6 +332,7 @@ class PlanResult:
     feasible_history_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
     refined: object | None = None
     options: dict = field(default_factory=dict)
+    pipeline: object | None = None  # toolkit.pipeline.PipelineReport when refined
 
     @property
     def valid(self) -> bool:
@@ -394,7 +398,7 @@ def plan(scenario: Scenario, algorithm: str = "hgamcpso", *, seed: int | None = 
          pop_size: int = 50, max_iter: int = 100, n_points: int = 4, n_samples: int = 200,
          formulation: str = "penalty", beta: float | None = None, init: str = "free",
          max_evaluations: int | None = None, refine: bool = False, refine_options: dict | None = None,
-         callback=None, **algorithm_options) -> PlanResult:
+         pipeline: PipelineSettings | None = None, callback=None, **algorithm_options) -> PlanResult:
     """Plan a path for ``scenario`` with a metaheuristic, optionally refined by CasADi.
 
     Parameters
@@ -406,7 +410,12 @@ def plan(scenario: Scenario, algorithm: str = "hgamcpso", *, seed: int | None = 
     n_samples : points of the sampled path (the result contract wants >= 200).
     formulation, beta : the cost and the answer rule, see the module docstring.
     init : "free" (free-space, ordered; default) or "uniform" initial population.
-    refine : also run :func:`toolkit.refine.refine` on the result.
+    refine : also run the refinement pipeline (:mod:`toolkit.pipeline`): the best
+        candidates of several homotopy classes of the run, side flips, more control
+        points when nothing is collision-free; ``refined`` is the shortest certified
+        refinement, ``path_m`` stays the metaheuristic's own answer.
+    refine_options : keyword arguments of :func:`toolkit.refine.refine`.
+    pipeline : :class:`toolkit.pipeline.PipelineSettings` (None: the defaults).
     callback : passed to the optimizer, ``callback(iteration, best_x, best_cost) -> stop``.
 
     Returns
@@ -417,6 +426,31 @@ def plan(scenario: Scenario, algorithm: str = "hgamcpso", *, seed: int | None = 
     """
     if init not in ("free", "uniform"):
         raise ValueError(f"init: expected 'free' or 'uniform', got {init!r}")
+    run = dict(algorithm=algorithm, seed=seed, pop_size=pop_size, max_iter=max_iter, n_samples=n_samples,
+               formulation=formulation, beta=beta, init=init, max_evaluations=max_evaluations,
+               callback=callback, algorithm_options=algorithm_options)
+    t0 = time.perf_counter()
+    cost, archive, res, x, found_at = _run_metaheuristic(scenario, n_points=n_points, **run)
+    path = cost.paths(x[None])[0]
+    wall = time.perf_counter() - t0
+    cert = certify(path, scenario)
+    refined = report = None
+    if refine:
+        refined, report = _refine_pipeline(scenario, cost, archive, x, run, pipeline or PipelineSettings(),
+                                           refine_options)
+    return PlanResult(
+        scenario=scenario, algorithm=algorithm.lower(), seed=seed, pop_size=pop_size, max_iter=max_iter,
+        path_m=path, control_points_m=x.reshape(n_points, 2), length_m=float(path_length(path)),
+        certificate=cert, optimizer=res, wall_time_s=wall, iterations_to_best=int(found_at),
+        feasible_history_m=np.asarray(archive.history), refined=refined, pipeline=report,
+        options={"n_points": n_points, "n_samples": n_samples, "formulation": formulation, "beta": cost.beta,
+                 "init": init, **algorithm_options},
+    )
+
+
+def _run_metaheuristic(scenario: Scenario, *, algorithm, seed, pop_size, max_iter, n_points, n_samples,
+                       formulation, beta, init, max_evaluations, callback, algorithm_options):
+    """One optimizer run through the feasibility archive: (cost, archive, result, answer x, found_at)."""
     cost = PathCost(scenario, n_points=n_points, n_samples=n_samples, formulation=formulation, beta=beta)
     archive = _FeasibleArchive(cost)
 
@@ -425,29 +459,27 @@ def plan(scenario: Scenario, algorithm: str = "hgamcpso", *, seed: int | None = 
         return callback(it, x, f) if callback is not None else None
 
     minimize = get_optimizer(algorithm)
-    t0 = time.perf_counter()
     res = minimize(archive, cost.bounds, pop_size=pop_size, max_iter=max_iter, seed=seed,
                    callback=on_iteration, max_evaluations=max_evaluations,
                    init=free_space_init(scenario, n_points) if init == "free" else None, **algorithm_options)
     if len(archive.history) < len(res.history):  # a budget stop ends mid-iteration, uncalled
         archive.end_iteration(len(archive.history))
     if formulation != "paper" and archive.best_x is not None:
-        x, found_at = archive.best_x, archive.found_at
-    else:
-        x, found_at = res.x, res.iterations_to_best
-    path = cost.paths(x[None])[0]
-    wall = time.perf_counter() - t0
-    cert = certify(path, scenario)
-    refined = None
-    if refine:
-        from .refine import refine as refine_path
+        return cost, archive, res, archive.best_x, archive.found_at
+    return cost, archive, res, res.x, res.iterations_to_best
 
-        refined = refine_path(path, scenario, **(refine_options or {}))
-    return PlanResult(
-        scenario=scenario, algorithm=algorithm.lower(), seed=seed, pop_size=pop_size, max_iter=max_iter,
-        path_m=path, control_points_m=x.reshape(n_points, 2), length_m=float(path_length(path)),
-        certificate=cert, optimizer=res, wall_time_s=wall, iterations_to_best=int(found_at),
-        feasible_history_m=np.asarray(archive.history), refined=refined,
-        options={"n_points": n_points, "n_samples": n_samples, "formulation": formulation, "beta": cost.beta,
-                 "init": init, **algorithm_options},
-    )
+
+def _refine_pipeline(scenario, cost, archive, x, run, settings, refine_options):
+    """:func:`toolkit.pipeline.refine_best`, re-running the optimizer with more control
+    points while nothing is collision-free (``settings.grow_points``)."""
+    from .pipeline import refine_best
+
+    refined, report = refine_best(cost, archive.evaluated, x, scenario, settings, refine_options)
+    for n_points in settings.grow_points:
+        if refined.valid or archive.best_x is not None:
+            break
+        cost, archive, _, x, _ = _run_metaheuristic(scenario, n_points=n_points, **dict(run, callback=None))
+        grown, report = refine_best(cost, archive.evaluated, x, scenario, settings, refine_options)
+        if grown.valid:
+            refined = grown
+    return refined, report

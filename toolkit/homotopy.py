@@ -1,0 +1,41 @@
+"""Homotopy-class signatures of paths among circular obstacles.
+
+A path from start to goal and the straight segment back from goal to start close
+a loop; its winding number round each obstacle centre says on which side (and how
+many times round) the path passes that obstacle, relative to the straight line.
+Two collision-free paths with equal winding vectors go round every obstacle the
+same way: the signature used to tell homotopy classes apart (the winding vector is
+the abelianised class; paths that differ only in the order of their windings
+share it, which no shortest path does).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["swept_angles", "winding_signatures"]
+
+
+def swept_angles(paths_m: np.ndarray, centers_m: np.ndarray) -> np.ndarray:
+    """Total signed angle (rad) each polyline sweeps round each centre: (P, K).
+
+    ``paths_m`` (P, S, 2); each step's angle is that of the chord seen from the
+    centre, in (-pi, pi] (arctan2 of the cross and dot products).
+    """
+    p = np.asarray(paths_m, dtype=float)
+    c = np.asarray(centers_m, dtype=float)
+    ux = p[None, :, :, 0] - c[:, 0, None, None]  # (K, P, S)
+    uy = p[None, :, :, 1] - c[:, 1, None, None]
+    cross = ux[..., :-1] * uy[..., 1:] - uy[..., :-1] * ux[..., 1:]
+    dot = ux[..., :-1] * ux[..., 1:] + uy[..., :-1] * uy[..., 1:]
+    return np.arctan2(cross, dot).sum(axis=2).T
+
+
+def winding_signatures(paths_m: np.ndarray, start_m, goal_m, centers_m: np.ndarray) -> np.ndarray:
+    """Winding number (int8) of each path closed by the straight goal-start segment
+    round each centre: (P, K). Rows are the paths' homotopy signatures."""
+    c = np.asarray(centers_m, dtype=float)
+    if not len(c):
+        return np.zeros((len(paths_m), 0), dtype=np.int8)
+    line = np.array([[start_m, goal_m]], dtype=float)
+    turns = (swept_angles(paths_m, c) - swept_angles(line, c)) / (2.0 * np.pi)
+    return np.rint(turns).astype(np.int8)

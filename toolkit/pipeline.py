@@ -1,0 +1,203 @@
+"""The refinement pipeline behind ``plan(..., refine=True)``: from a metaheuristic run
+to the shortest certified path it can reach, without the exact solver.
+
+The metaheuristic itself is untouched (its own answer stays in ``PlanResult``).
+Around it, three stages, each switchable in :class:`PipelineSettings`:
+
+1. **Classes from the run's archive.** Every population the optimizer evaluated is
+   kept; the best ``per_call`` candidates of each cost call form a pool spanning the
+   whole run (early, diverse populations included). The pool's paths get a homotopy
+   signature (:func:`toolkit.homotopy.winding_signatures`), and the best candidate of
+   each of the ``n_classes`` best classes (ranked by their best cost) is refined
+   (:func:`toolkit.refine.refine`). A swarm converges into one class; refinement is
+   local and keeps it, so refining only the optimizer's answer stays round the
+   wrong side of an obstacle whenever the swarm settled there.
+2. **Side flips.** From the shortest refined path, for each obstacle it touches the
+   contact arc is replaced by the arc round the obstacle's other side and the result
+   refined; a shorter certified path is adopted and the flips start again from it
+   (at most ``max_flip_refines`` refinements). This reaches classes the swarm never
+   visited.
+3. **More control points** when no candidate of the run is collision-free and no
+   refinement certifies: the metaheuristic is run again with ``grow_points`` control
+   points (a 4-point spline cannot thread narrow gaps), and stages 1-2 repeat.
+
+The answer is the shortest refined path that passed :func:`toolkit.geometry.certify`.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .geometry import certify, segment_point_distance
+from .homotopy import winding_signatures
+from .refine import RefineResult, refine
+from .scenario import Scenario
+
+__all__ = ["PipelineSettings", "PipelineReport", "class_candidates", "flipped_guesses", "refine_best"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class PipelineSettings:
+    """Settings of the refinement pipeline (defaults measured by ``bench/peers.py``).
+
+    n_classes : homotopy classes of the run's archive whose best candidate is refined
+        (0: refine only the metaheuristic's answer, the old behaviour).
+    per_call : best candidates kept from each cost call of the run for the pool.
+    signature_stride : every how many path samples the signature uses (1 = all).
+    max_flip_refines : refinements spent on side flips (0: no flips).
+    touch_m : an obstacle counts as touched when the refined path is within this
+        distance (m) of its inflated circle.
+    flip_gap_m : radius margin (m) of the replacement arc round the other side.
+    grow_points : control-point counts tried in turn when no candidate is
+        collision-free and no refinement certifies (empty: no re-run).
+    feasible_only : archive classes from collision-free candidates only (when any).
+    flip_feasible_only : refine only flipped guesses that are collision-free.
+    """
+
+    n_classes: int = 3
+    per_call: int = 2
+    signature_stride: int = 4
+    max_flip_refines: int = 6
+    touch_m: float = 1e-3
+    flip_gap_m: float = 0.02
+    grow_points: tuple[int, ...] = (6, 8)
+    feasible_only: bool = True
+    flip_feasible_only: bool = True
+
+    def __post_init__(self):
+        for name in ("n_classes", "per_call", "signature_stride", "max_flip_refines"):
+            v = getattr(self, name)
+            if int(v) != v or v < (1 if name in ("per_call", "signature_stride") else 0):
+                raise ValueError(f"{name}: must be a non-negative integer (per_call, signature_stride >= 1), got {v}")
+        if not (self.touch_m >= 0 and self.flip_gap_m > 0):
+            raise ValueError("touch_m must be >= 0 and flip_gap_m > 0")
+        object.__setattr__(self, "grow_points", tuple(int(n) for n in self.grow_points))
+
+
+@dataclass(frozen=True)
+class PipelineReport:
+    """What the pipeline did: refinements run, classes seen, where the answer came from.
+
+    source: ``"answer"`` (the metaheuristic's own path), ``"class"`` (another archive
+    class), ``"flip"`` (a side flip) or ``"none"`` (nothing certified).
+    """
+
+    refinements: int
+    classes_seen: int
+    flips_adopted: int
+    source: str
+    n_points: int
+    lengths_m: tuple[float, ...] = field(default_factory=tuple)
+
+
+def class_candidates(cost, evaluated, settings: PipelineSettings, first_x: np.ndarray) -> tuple[list, int]:
+    """The best candidate of each of the best ``n_classes`` homotopy classes of a run.
+
+    ``evaluated``: the (X, cost, feasible) triples of every cost call; ``first_x``:
+    the metaheuristic's answer, always first. With ``feasible_only`` (and any
+    feasible candidate in the run) only collision-free candidates compete, ranked by
+    cost (= length for them); infeasible ones refine slowly and often fail.
+    Returns (candidate vectors, classes seen).
+    """
+    sc = cost.scenario
+    xs, fs = [first_x[None]], [np.array([-np.inf])]
+    only = settings.feasible_only and any(ok.any() for _, _, ok in evaluated)
+    for X, f, ok in evaluated:
+        if only:
+            X, f = X[ok], f[ok]
+            if not len(f):
+                continue
+        k = min(settings.per_call, len(f))
+        idx = np.argpartition(f, k - 1)[:k] if k < len(f) else np.arange(len(f))
+        xs.append(X[idx])
+        fs.append(f[idx])
+    X, f = np.concatenate(xs), np.concatenate(fs)
+    order = np.argsort(f, kind="stable")
+    X = X[order]
+    paths = cost.paths(X)[:, ::settings.signature_stride]
+    sig = winding_signatures(paths, sc.start_m, sc.goal_m, sc.centers_m)
+    _, first = np.unique(sig, axis=0, return_index=True)
+    first = np.sort(first)  # classes in the order of their best candidate
+    return [X[i] for i in first[:max(settings.n_classes, 1)]], len(first)
+
+
+def flipped_guesses(waypoints_m: np.ndarray, scenario: Scenario, settings: PipelineSettings) -> list[np.ndarray]:
+    """Paths that go round the other side of each obstacle ``waypoints_m`` touches.
+
+    The waypoints within reach of the obstacle are replaced by an arc of radius
+    inflated radius + ``flip_gap_m`` sweeping the other way round; the guesses may
+    cross other obstacles (refinement repairs or rejects them).
+    """
+    wp = np.asarray(waypoints_m, dtype=float)
+    if not len(scenario.obstacles) or len(wp) < 3:
+        return []
+    c, R = scenario.centers_m, scenario.inflated_radii_m
+    gaps = segment_point_distance(wp[:-1], wp[1:], c).min(axis=0) - R  # (K,)
+    h = float(np.median(np.hypot(*np.diff(wp, axis=0).T)))
+    out = []
+    for k in np.flatnonzero(gaps < settings.touch_m)[np.argsort(gaps[gaps < settings.touch_m])]:
+        near = np.flatnonzero(np.hypot(*(wp - c[k]).T) < R[k] + 1.5 * h + settings.touch_m)
+        i0, i1 = max(int(near[0]) - 1, 0), min(int(near[-1]) + 1, len(wp) - 1)
+        if i1 - i0 < 2:
+            continue
+        u = wp[i0:i1 + 1] - c[k]
+        cross = u[:-1, 0] * u[1:, 1] - u[:-1, 1] * u[1:, 0]
+        dot = np.sum(u[:-1] * u[1:], axis=1)
+        sweep = float(np.arctan2(cross, dot).sum())
+        other = sweep - math.copysign(2.0 * math.pi, sweep)
+        n_arc = max(8, int(abs(other) / 0.2))
+        th = math.atan2(u[0, 1], u[0, 0]) + other * np.linspace(0.0, 1.0, n_arc)[1:-1]
+        arc = c[k] + (R[k] + settings.flip_gap_m) * np.column_stack([np.cos(th), np.sin(th)])
+        out.append(np.vstack([wp[:i0 + 1], arc, wp[i1:]]))
+    return out
+
+
+def _better(r: RefineResult, best: RefineResult | None) -> bool:
+    return r.refined and r.valid and (best is None or r.length_m < best.length_m - 1e-9)
+
+
+def refine_best(cost, evaluated, answer_x: np.ndarray, scenario: Scenario, settings: PipelineSettings,
+                refine_options: dict | None = None) -> tuple[RefineResult, PipelineReport]:
+    """Stages 1-2 of the module docstring for one metaheuristic run.
+
+    Returns the shortest certified refinement (or the refinement of the
+    metaheuristic's answer when none certifies) and a :class:`PipelineReport`.
+    """
+    opts = dict(refine_options or {})
+    cands, n_seen = class_candidates(cost, evaluated, settings, answer_x)
+    best, first, source, n_ref, lengths = None, None, "none", 0, []
+    for j, x in enumerate(cands):
+        r = refine(cost.paths(x[None])[0], scenario, **opts)
+        n_ref += 1
+        first = first or r
+        lengths.append(r.length_m if r.refined and r.valid else math.nan)
+        if _better(r, best):
+            best, source = r, ("answer" if j == 0 else "class")
+    flips = 0
+    budget = settings.max_flip_refines
+    while best is not None and budget > 0:
+        improved = False
+        for guess in flipped_guesses(best.waypoints_m, scenario, settings):
+            if budget <= 0:
+                break
+            if settings.flip_feasible_only and not certify(guess, scenario).valid:
+                continue
+            r = refine(guess, scenario, **opts)
+            n_ref += 1
+            budget -= 1
+            lengths.append(r.length_m if r.refined and r.valid else math.nan)
+            if _better(r, best) and certify(r.path_m, scenario).valid:
+                best, source, improved = r, "flip", True
+                flips += 1
+                break
+        if not improved:
+            break
+    report = PipelineReport(refinements=n_ref, classes_seen=n_seen, flips_adopted=flips, source=source,
+                            n_points=cost.n_points, lengths_m=tuple(lengths))
+    log.debug("pipeline: %s", report)
+    return (best if best is not None else first), report
