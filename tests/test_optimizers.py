@@ -341,3 +341,16 @@ def test_gaussian_mutation_gene_count():
     x = np.zeros((200, 10))
     m = gaussian_mutation(np.random.default_rng(0), x, np.ones(10), 0.25)
     assert np.all(np.count_nonzero(m, axis=1) == 3)  # ceil(0.25 * 10)
+
+
+def test_hgamcpso_one_call_order():
+    """sequential=False: one cost call per iteration, the same evaluations, still optimises."""
+    f, bounds, tol = SPHERE
+    calls = {}
+    for seq in (True, False):
+        c = Counting(f, bounds)
+        res = run("hgamcpso", c, bounds, seed=0, max_iter=30, sequential=seq)
+        calls[seq] = c.calls
+        assert res.evaluations == 50 + 30 * EVALS_PER_ITER["hgamcpso"] and c.out_of_bounds == 0
+    assert calls[True] == 1 + 2 * 30 and calls[False] == 1 + 30
+    assert run("hgamcpso", f, bounds, seed=0, sequential=False).cost < tol

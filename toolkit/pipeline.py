@@ -62,7 +62,7 @@ class PipelineSettings:
     n_classes: int = 3
     per_call: int = 2
     signature_stride: int = 4
-    max_flip_refines: int = 6
+    max_flip_refines: int = 3
     touch_m: float = 1e-3
     flip_gap_m: float = 0.02
     grow_points: tuple[int, ...] = (6, 8)

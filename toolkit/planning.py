@@ -268,7 +268,7 @@ class _FeasibleArchive:
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
         f, length, feasible = self.cost.evaluate(X)
-        self.evaluated.append((X, f, feasible))
+        self.evaluated.append((np.array(X), f, feasible))  # a copy: swarms move X in place
         if feasible.any():
             k = int(np.argmin(np.where(feasible, length, np.inf)))
             if length[k] < self.best_length:

@@ -26,6 +26,18 @@ the flow, per iteration itr = 1 .. MaxIt:
    bound handling as pso.py. **Evaluated**: the whole swarm (pop_size).
 5. Personal and global bests are updated; the next iteration re-ranks (step 1).
 
+Two cost calls per iteration (default, ``sequential=True``): steps 2 and 4 each need
+one, and the second depends on the first (the merge replaces positions the swarm
+then moves). ``sequential=False`` runs one call per iteration instead: rank, breed
+the children (step 2, same operators and draws), move the whole swarm (step 4, same
+draws), score the moved swarm and the children together, then merge the children
+into the *moved* swarm's worst half (step 3, same rule), so a child enters the swarm
+one move later than in Fig. 6. Measured (``bench/speed.py``): 0.72x the wall time
+of the two-call order on the paper scene; over 20 seeds its median path there was
+shorter (7.08 vs 7.48 m) but on 4-D Rosenbrock its median cost was 4x higher and 2
+of 20 seeds stayed above the d = 4 local minimum (0 of 20 two-call), so the paper's
+order stays the default.
+
 Evaluations per iteration: offspring + mutants + pop_size, i.e. at the defaults
 and pop_size = 50 (h = 25): 20 + 8 + 50 = 78, more than either parent (GA 55, MCPSO
 50); all counted. Compare algorithms at an equal budget with ``max_evaluations``.
@@ -40,6 +52,20 @@ from .base import OptimizeResult, Tracker, as_bounds, check_common, initial_swar
 __all__ = ["minimize_hgamcpso"]
 
 
+class _FusedCost:
+    """Tracker stand-in for one MCPSO step: scores the moved swarm together with the
+    GA's children in one tracker call; the children's costs are kept in ``children_f``."""
+
+    def __init__(self, tracker: Tracker, children: np.ndarray):
+        self.tracker, self.children = tracker, children
+        self.children_f = np.zeros(0)
+
+    def evaluate(self, X: np.ndarray) -> np.ndarray:
+        f = self.tracker.evaluate(np.concatenate([X, self.children]) if len(self.children) else X)
+        self.children_f = f[len(X):]
+        return f[:len(X)]
+
+
 def minimize_hgamcpso(cost, bounds, *, pop_size: int = 50, max_iter: int = 100, seed: int | None = None,
                       callback=None, max_evaluations: int | None = None, init=None,
                       c_max: float = 2.5, c_min: float = 1.5, w_max: float = 0.9, w_min: float = 0.4,
@@ -47,7 +73,7 @@ def minimize_hgamcpso(cost, bounds, *, pop_size: int = 50, max_iter: int = 100, 
                       chaos: str = "logistic", v_max_frac: float = 0.2,
                       crossover_share: float = 0.8, mutation_share: float = 0.3, mutation_rate: float = 0.1,
                       selection_pressure: float = 8.0, sigma_frac: float = 0.1, per_gene: bool = True,
-                      crossover_extension: float = 0.0) -> OptimizeResult:
+                      crossover_extension: float = 0.0, sequential: bool = True) -> OptimizeResult:
     """Minimise ``cost`` over the box ``bounds`` with HGAMCPSO.
 
     Parameters follow the shared signature (see :mod:`toolkit.optimizers.base`).
@@ -58,7 +84,9 @@ def minimize_hgamcpso(cost, bounds, *, pop_size: int = 50, max_iter: int = 100, 
     (0.8) and ``mutation_share`` (0.3), here shares of the worst half;
     ``mutation_rate`` (0.1), ``selection_pressure`` (B of Eq 17, 8), ``sigma_frac``
     (Eq 21's sigma / range, 0.1), ``per_gene`` (crossover alpha per gene),
-    ``crossover_extension`` (0: alpha ~ U(0, 1) as the paper).
+    ``crossover_extension`` (0: alpha ~ U(0, 1) as the paper). ``sequential``:
+    the GA's children and the moved swarm in two cost calls, merge before the move
+    (the order of Fig. 6, default); False: one call, see the module docstring.
 
     Evaluations per iteration: offspring + mutants + pop_size (78 at the defaults
     and pop_size = 50).
@@ -79,38 +107,54 @@ def minimize_hgamcpso(cost, bounds, *, pop_size: int = 50, max_iter: int = 100, 
     v_max = v_max_frac * (hi - lo)
     sigma = sigma_frac * (hi - lo)
 
+    def merge(x, v, f, pbest, pbest_f, children, fc):
+        """Step 3: the worst half (x ranked by f) and the children pooled, the best h kept."""
+        pool_f = np.concatenate([f[n_elite:], fc])
+        keep = np.argsort(pool_f, kind="stable")[:h]
+        entering = keep[keep >= h] - h                   # indices into children
+        if entering.size:
+            # displaced slots (absolute, ascending): those of the worst half not kept
+            # (a mask; np.setdiff1d's sort-based set logic cost 10x more here)
+            displaced = np.ones(h, dtype=bool)
+            displaced[keep[keep < h]] = False
+            slots = np.flatnonzero(displaced) + n_elite
+            x[slots], f[slots] = children[entering], fc[entering]
+            v[slots] = 0.0
+            better = fc[entering] < pbest_f[slots]
+            ps = slots[better]
+            pbest[ps], pbest_f[ps] = children[entering[better]], fc[entering[better]]
+
+    def rank(x, v, f, pbest, pbest_f):
+        order = np.argsort(f, kind="stable")
+        return x[order], v[order], f[order], pbest[order], pbest_f[order]
+
+    def offspring(x, f):
+        return ga_offspring(rng, x, f, n_cross, n_mut, lo, hi, pressure=selection_pressure, per_gene=per_gene,
+                            extension=crossover_extension, sigma=sigma, mutation_rate=mutation_rate)
+
     def body(t: Tracker) -> None:
         x, v, f, pbest, pbest_f = initial_swarm(t, init, rng, lo, hi, pop_size)
         if t.end_iteration():
             return
         for it in range(1, max_iter + 1):
             # 1. rank; the first n_elite are the best half
-            order = np.argsort(f, kind="stable")
-            x, v, f, pbest, pbest_f = x[order], v[order], f[order], pbest[order], pbest_f[order]
-            # 2. GA step
-            if n_cross + n_mut:
-                children = ga_offspring(rng, x, f, n_cross, n_mut, lo, hi, pressure=selection_pressure,
-                                        per_gene=per_gene, extension=crossover_extension, sigma=sigma,
-                                        mutation_rate=mutation_rate)
-                fc = t.evaluate(children)
-                # 3. merge the worst half with the children, keep the best h
-                pool_f = np.concatenate([f[n_elite:], fc])
-                keep = np.argsort(pool_f, kind="stable")[:h]
-                entering = keep[keep >= h] - h                   # indices into children
-                if entering.size:
-                    # displaced slots (absolute, ascending): those of the worst half not kept
-                    # (a mask; np.setdiff1d's sort-based set logic cost 10x more here)
-                    displaced = np.ones(h, dtype=bool)
-                    displaced[keep[keep < h]] = False
-                    slots = np.flatnonzero(displaced) + n_elite
-                    x[slots], f[slots] = children[entering], fc[entering]
-                    v[slots] = 0.0
-                    better = fc[entering] < pbest_f[slots]
-                    ps = slots[better]
-                    pbest[ps], pbest_f[ps] = children[entering[better]], fc[entering[better]]
-            # 4. MCPSO step on the whole swarm, 5. personal / global bests
-            x, v, f = mcpso_step(t, rng, x, v, pbest, pbest_f, it, sched=sched, w_max=w_max, w_min=w_min,
-                                 max_iter=max_iter, r_mode=r_mode, r_const=r_const, v_max=v_max, lo=lo, hi=hi)
+            x, v, f, pbest, pbest_f = rank(x, v, f, pbest, pbest_f)
+            children = offspring(x, f) if n_cross + n_mut else x[:0]
+            move = dict(sched=sched, w_max=w_max, w_min=w_min, max_iter=max_iter, r_mode=r_mode,
+                        r_const=r_const, v_max=v_max, lo=lo, hi=hi)
+            if sequential:
+                # 2. GA step evaluated, 3. merge, 4. MCPSO step evaluated, 5. bests
+                if len(children):
+                    merge(x, v, f, pbest, pbest_f, children, t.evaluate(children))
+                x, v, f = mcpso_step(t, rng, x, v, pbest, pbest_f, it, **move)
+            else:
+                # the swarm moves (step 4) and the children of step 2 are scored in one call,
+                # then merged into the moved swarm's worst half (step 3, module docstring)
+                fused = _FusedCost(t, children)
+                x, v, f = mcpso_step(fused, rng, x, v, pbest, pbest_f, it, **move)
+                if len(children):
+                    x, v, f, pbest, pbest_f = rank(x, v, f, pbest, pbest_f)
+                    merge(x, v, f, pbest, pbest_f, children, fused.children_f)
             if t.end_iteration():
                 return
 
