@@ -47,6 +47,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from _ompl import ompl_available, ompl_plan  # noqa: E402
 from scenes import random_scenes  # noqa: E402
 
 from toolkit.exact import exact_shortest_path  # noqa: E402
@@ -109,85 +110,19 @@ def run_plan(task):
 def run_rrtstar(task):
     """One OMPL RRT* run (time-bounded, so not repeatable); certified with toolkit.certify."""
     group, sc, seed, exact_len, time_s = task
-    from ompl import base as ob, geometric as og, util as ou
-
-    ou.setLogLevel(ou.LOG_NONE)
-    c = [tuple(map(float, x)) for x in sc.centers_m]
-    R2 = [float(r) ** 2 for r in sc.inflated_radii_m]
-    obs = list(zip(c, R2))
-    xmin, xmax, ymin, ymax = sc.bounds_m
-
-    def state_ok(s):
-        x, y = s[0], s[1]
-        if not (xmin <= x <= xmax and ymin <= y <= ymax):
-            return False
-        for (cx, cy), r2 in obs:
-            if (x - cx) ** 2 + (y - cy) ** 2 < r2:
-                return False
-        return True
-
-    class SegmentValidator(ob.MotionValidator):
-        """Exact: the segment's distance to each centre >= inflated radius (the box is convex)."""
-
-        def checkMotion(self, s1, s2, *args):
-            if not state_ok(s2):
-                return False
-            ax, ay = s1[0], s1[1]
-            dx, dy = s2[0] - ax, s2[1] - ay
-            dd = dx * dx + dy * dy
-            for (cx, cy), r2 in obs:
-                t = ((cx - ax) * dx + (cy - ay) * dy) / dd if dd > 0 else 0.0
-                t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
-                ex, ey = ax + t * dx - cx, ay + t * dy - cy
-                if ex * ex + ey * ey < r2:
-                    return False
-            return True
-
-    space = ob.RealVectorStateSpace(2)
-    b = ob.RealVectorBounds(2)
-    b.setLow(0, xmin), b.setHigh(0, xmax), b.setLow(1, ymin), b.setHigh(1, ymax)
-    space.setBounds(b)
-    si = ob.SpaceInformation(space)
-    si.setStateValidityChecker(state_ok)
-    mv = SegmentValidator(si)
-    si.setMotionValidator(mv)
-    si.setup()
-    ss = og.SimpleSetup(si)
-    start, goal = space.allocState(), space.allocState()
-    start[0], start[1] = sc.start_m
-    goal[0], goal[1] = sc.goal_m
-    ss.setStartAndGoalStates(start, goal)
-    ss.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
-    planner = og.RRTstar(si)
-    ss.setPlanner(planner)
-    t0 = time.perf_counter()
-    ss.solve(float(time_s))
-    wall = time.perf_counter() - t0
-
-    def grab():
-        if not ss.haveExactSolutionPath():
-            return None
-        p = ss.getSolutionPath()
-        return np.array([[p.getState(i)[0], p.getState(i)[1]] for i in range(p.getStateCount())])
-
-    out = {"group": group, "scene": sc.name, "seed": seed, "wall_s": wall,
-           "iterations": int(planner.numIterations())}
-    for key, path in (("raw", grab()), ("simplified", None)):
-        if key == "simplified":
-            if out["raw_valid"]:
-                ss.simplifySolution()
-                path = grab()
+    run = ompl_plan(sc, "RRTstar", time_s, simplify=True)
+    out = {"group": group, "scene": sc.name, "seed": seed, "wall_s": run["wall_s"],
+           "iterations": run["iterations"]}
+    for key, path in (("raw", run["path"]), ("simplified", run["simplified"])):
         ok = path is not None and certify(path, sc).valid
         out[f"{key}_valid"] = ok
         out[f"{key}_ratio"] = float(path_length(path)) / exact_len if ok else math.nan
-        if key == "raw":
-            raw_path = path
     # the same refinement as the metaheuristic's paths get, from RRT*'s raw path
     out["refined_valid"], out["refined_ratio"] = False, math.nan
     if out["raw_valid"]:
         from toolkit.refine import refine
 
-        rr = refine(raw_path, sc)
+        rr = refine(run["path"], sc)
         if rr.valid and certify(rr.path_m, sc).valid:
             out["refined_valid"], out["refined_ratio"] = True, rr.length_m / exact_len
     return out
@@ -250,13 +185,7 @@ def main(argv=None) -> int:
     # ---- planning runs
     tasks = [(g, sc, seed, exact[sc.name].length_m, exact[sc.name].path_m) for g, sc in scenes
              for seed in range(args.seeds)]
-    ompl_ok, ompl_msg = True, ""
-    if not args.no_ompl:
-        try:
-            import ompl  # noqa: F401
-            from ompl import geometric  # noqa: F401
-        except Exception as exc:  # not installed, or a broken wheel
-            ompl_ok, ompl_msg = False, f"{exc.__class__.__name__}: {exc}"
+    ompl_ok, ompl_msg = ompl_available() if not args.no_ompl else (True, "")
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         rows = list(pool.map(run_plan, tasks))
@@ -389,16 +318,7 @@ def main(argv=None) -> int:
         print(f"OMPL baseline: skipped, `import ompl` failed ({ompl_msg}); `pip install ompl` (PyPI wheels of "
               "OMPL's Python bindings) into the venv to run it")
     else:
-        import ompl as _o
-
-        ver = getattr(_o, "__version__", None)
-        if ver is None:
-            try:
-                from importlib.metadata import version
-
-                ver = version("ompl")
-            except Exception:
-                ver = "?"
+        ver = ompl_msg
         print(f"OMPL baseline: RRT* (ompl {ver} from PyPI), {args.ompl_time} s per run, path-length objective, "
               "Python validity checker on the inflated circles and bounds + exact segment motion validator, "
               f"{args.seeds} runs per scene ({args.workers} workers; time-bounded, so not repeatable); "
