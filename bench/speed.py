@@ -5,6 +5,8 @@ Prints, in one process:
    bundled paper scenario (median of --repeat runs, seeds 0..repeat-1);
 2. the population cost evaluated on a (P, 2n) array against the same cost
    evaluated particle by particle in a Python loop, same candidates, same process;
+   and against a compiled C reference of the same arithmetic (bench/cost_ref.c, gcc
+   -O3, ctypes; brute force over every segment and obstacle), in us per candidate;
 3. the cold start of `path-toolkit plan --help` and of one `path-toolkit plan`
    (fresh interpreters), and which heavy packages a plan imports.
 
@@ -48,22 +50,67 @@ def timed_cli(args, n):
     return statistics.median(times)
 
 
+def compiled_reference(cost, X, f_pop, t_pop) -> None:
+    """Section 2b: the same cost compiled from C (bench/cost_ref.c), us per candidate."""
+    import ctypes
+    import tempfile
+
+    from toolkit.paths import samples_per_interval
+
+    src = Path(__file__).with_name("cost_ref.c")
+    lib_path = Path(tempfile.mkdtemp()) / "cost_ref.so"
+    built = subprocess.run(["gcc", "-O3", "-march=native", "-shared", "-fPIC", "-o", str(lib_path), str(src), "-lm"],
+                           capture_output=True, text=True)
+    if built.returncode:
+        print(f"\n2b. compiled reference skipped: gcc failed ({built.stderr.strip()[:200]})")
+        return
+    lib = ctypes.CDLL(str(lib_path))
+    dp = ctypes.POINTER(ctypes.c_double)
+    lib.path_costs.argtypes = [ctypes.c_int, ctypes.c_int, dp, dp, dp, ctypes.c_int, ctypes.c_int, dp, dp, dp, dp,
+                               ctypes.c_double, dp]
+    sc = cost.scenario
+    arrs = [np.ascontiguousarray(a, dtype=float) for a in (
+        X, sc.start_m, sc.goal_m, sc.centers_m[:, 0], sc.centers_m[:, 1], sc.inflated_radii_m, sc.bounds_m)]
+    out = np.empty(len(X))
+    ptr = [a.ctypes.data_as(dp) for a in arrs]
+    q = samples_per_interval(cost.n_points, cost.n_samples)
+
+    def call():
+        lib.path_costs(len(X), cost.n_points, ptr[0], ptr[1], ptr[2], q, len(sc.obstacles), ptr[3], ptr[4], ptr[5],
+                       ptr[6], float(cost.beta), out.ctypes.data_as(dp))
+
+    call()
+    agree = float(np.max(np.abs(out - f_pop) / np.abs(f_pop)))
+    reps = 200
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        call()
+    t_c = (time.perf_counter() - t0) / reps
+    n = len(X)
+    print(f"\n2b. us per candidate, population of {n} (C: gcc -O3, every segment against every obstacle; "
+          f"largest relative difference from the numpy cost {agree:.1e})")
+    print(table(["evaluation", "us_per_candidate", "ratio_to_C"],
+                [["numpy population cost", f"{t_pop / n * 1e6:.2f}", f"{t_pop / t_c:.2f}"],
+                 ["compiled C reference", f"{t_c / n * 1e6:.2f}", "1.00"]]))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args()
     scen_file = ROOT / "data" / "paper_experiment1.json"
     scen = load_scenario(scen_file)
-    print(f"machine: {os.cpu_count()} cores; scenario {scen.name}; 50 particles x 100 iterations; "
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} (shared); scenario {scen.name}; 50 particles x 100 iterations; "
           f"median of {args.repeat} seeds\n")
 
     plan(scen, "pso", seed=0, pop_size=10, max_iter=5)  # warm-up (imports, caches)
     rows = []
-    for alg in ALGORITHMS:
-        runs = [plan(scen, alg, seed=k, pop_size=50, max_iter=100) for k in range(args.repeat)]
+    variants = [(alg, alg, {}) for alg in ALGORITHMS] + [("hgamcpso one-call", "hgamcpso", {"sequential": False})]
+    for label, alg, kw in variants:
+        runs = [plan(scen, alg, seed=k, pop_size=50, max_iter=100, **kw) for k in range(args.repeat)]
         t = statistics.median(r.wall_time_s for r in runs)
         evals = runs[0].optimizer.evaluations
-        rows.append([alg, f"{t:.3f}", evals, f"{t / evals * 1e6:.1f}", "yes" if t < 0.1 else "no",
+        rows.append([label, f"{t:.3f}", evals, f"{t / evals * 1e6:.1f}", "yes" if t < 0.1 else "no",
                      f"{sum(r.valid for r in runs)}/{len(runs)}"])
     print("1. one run, wall time (target < 0.1 s)")
     print(table(["algorithm", "wall_s", "evaluations", "us_per_eval", "under_0.1s", "valid"], rows))
@@ -85,6 +132,8 @@ def main() -> None:
     print(table(["evaluation", "ms_per_population", "ratio"],
                 [["population (P, 2n) array", f"{t_pop * 1e3:.3f}", "1.0"],
                  ["particle by particle loop", f"{t_loop * 1e3:.3f}", f"{t_loop / t_pop:.1f}x slower"]]))
+
+    compiled_reference(cost, X, f_pop, t_pop)
 
     probe = ("import sys, time; t=time.perf_counter(); import toolkit.cli, toolkit.planning, "
              "toolkit.optimizers.hgamcpso; print(sorted(m for m in ('toppra','cvxpy','casadi','ruckig','scipy') "
