@@ -1,6 +1,6 @@
 """Bench: the toolkit's default pipeline against OMPL's optimal planners at equal wall time.
 
-Run:  /work/venv/bin/python bench/peers.py [--random 30] [--seeds 3] [--no-ompl]
+Run:  /work/venv/bin/python bench/peers.py [--random 30] [--seeds 3] [--no-ompl] [--ablation]
 
 Scenes: the bundled scenarios (``data/*.json``, static obstacles) and ``--random``
 seeded random scenes of 10-40 obstacles (``bench/scenes.py`` with the obstacle count
@@ -18,6 +18,9 @@ Every planner's path is checked by the same exact segment test,
 ``toolkit.geometry.certify``; lengths are divided by the exact optimum
 (``toolkit.exact.exact_shortest_path``, used only for scoring). One process, one
 run at a time (the machine is shared: the load average is printed).
+
+``--ablation`` runs, instead, the toolkit alone with the pipeline's stages switched
+on one by one (``toolkit.pipeline.PipelineSettings``) and prints one row per variant.
 
 Targets (issue 12): the toolkit 100 % certified valid, median length/exact <= 1.0005,
 worst <= 1.01, median wall time <= 0.3 s; every OMPL planner at that wall time has a
@@ -64,9 +67,9 @@ def score(path, sc, exact_len):
     return ok, (float(path_length(path)) / exact_len if ok else math.nan)
 
 
-def run_toolkit(sc, seed, exact_len):
+def run_toolkit(sc, seed, exact_len, pipeline=None):
     t0 = time.perf_counter()
-    r = plan(sc, "hgamcpso", seed=seed, refine=True)
+    r = plan(sc, "hgamcpso", seed=seed, refine=True, pipeline=pipeline)
     wall = time.perf_counter() - t0
     ok, ratio = score(r.best_path_m, sc, exact_len)
     meta_ok, meta_ratio = score(r.path_m, sc, exact_len)
@@ -86,6 +89,27 @@ def summary(label, rows, key="ratio", valid="valid"):
             f"{max(ratios, default=math.nan):>9.4f}{statistics.median(walls):>9.3f}")
 
 
+ABLATION = [
+    ("refine the answer only", dict(n_classes=1, max_flip_refines=0, grow_points=())),
+    ("+ archive classes", dict(max_flip_refines=0, grow_points=())),
+    ("+ side flips", dict(grow_points=())),
+    ("+ more control points (default)", {}),
+    ("default, flips also infeasible", dict(flip_feasible_only=False)),
+    ("default, 5 classes x 3 per call", dict(n_classes=5, per_call=3)),
+]
+
+
+def ablation(scenes, exact, seeds) -> None:
+    from toolkit.pipeline import PipelineSettings
+
+    print(f"\nablation: the toolkit alone, {len(scenes)} scenes x {seeds} seeds per variant")
+    print(HEADER + f"{'refines':>9}")
+    for label, kw in ABLATION:
+        st = PipelineSettings(**kw)
+        rows = [run_toolkit(sc, seed, exact[sc.name], st) for _, sc in scenes for seed in range(seeds)]
+        print(summary(label, rows) + f"{statistics.median(r['refinements'] for r in rows):>9.0f}", flush=True)
+
+
 HEADER = f"{'planner':<32}{'runs':>5}{'valid':>9}{'median':>10}{'p90':>9}{'worst':>9}{'wall s':>9}"
 
 
@@ -94,6 +118,7 @@ def main(argv=None) -> int:
     ap.add_argument("--random", type=int, default=30, help="random scenes (default 30)")
     ap.add_argument("--seeds", type=int, default=3, help="runs per scene and planner (default 3)")
     ap.add_argument("--no-ompl", action="store_true", help="skip the OMPL planners")
+    ap.add_argument("--ablation", action="store_true", help="the pipeline's stages one by one (toolkit only)")
     args = ap.parse_args(argv)
     t_start = time.perf_counter()
     load0 = os.getloadavg()[0]
@@ -104,6 +129,10 @@ def main(argv=None) -> int:
           f"one process; load average at start {load0:.2f} on {os.cpu_count()} cores (shared machine)")
 
     plan(scenes[0][1], "hgamcpso", seed=99, max_iter=3, refine=True)  # warm-up: casadi import, first solve
+    if args.ablation:
+        ablation(scenes, exact, args.seeds)
+        print(f"\ntotal wall time {time.perf_counter() - t_start:.1f} s, load average now {os.getloadavg()[0]:.2f}")
+        return 0
     rows = [dict(run_toolkit(sc, seed, exact[sc.name]), group=g) for g, sc in scenes for seed in range(args.seeds)]
     budget = statistics.median(r["wall_s"] for r in rows)
     print(f"toolkit median wall time {budget:.3f} s: the OMPL planners' time per run")

@@ -17,7 +17,7 @@ _EXPORTS = {
     "plan": "planning", "PathCost": "planning", "PlanResult": "planning",
     "minimize": "optimizers", "ALGORITHMS": "optimizers",
     "study": "study", "write_study_csv": "study", "random_scenario": "generate",
-    "exact_shortest_path": "exact", "refine": "refine",
+    "exact_shortest_path": "exact", "refine": "refine", "PipelineSettings": "pipeline",
     "make_profile": "profile", "check_profile": "profile", "write_profile_csv": "profile",
     "read_profile_csv": "profile", "WheelProfile": "profile", "run_avoidance": "dynamic", "plot_avoidance": "plot_dynamic",
 }
