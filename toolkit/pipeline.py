@@ -22,6 +22,17 @@ Around it, three stages, each switchable in :class:`PipelineSettings`:
    points (a 4-point spline cannot thread narrow gaps), and stages 1-2 repeat.
 
 The answer is the shortest refined path that passed :func:`toolkit.geometry.certify`.
+
+Tried and dropped (``bench/peers.py --ablation`` prints the stage-by-stage table):
+
+* a pool of the run's 300 best candidates by cost: in every run all of them were in
+  one class (the swarm had converged), hence the best few of *each* cost call;
+* more classes (5 classes, 3 per call) and flips from infeasible guesses: no fewer
+  runs above 1.01 for more time (an infeasible guess costs IPOPT 50-250 ms);
+* refining the straight start-goal line as one more candidate: optimal on 20 of 34
+  scenes but no certified result on 9, at 0.18 s per refinement;
+* cheaper screening refinements with 25-30 waypoints instead of 50: no faster (the
+  IPOPT set-up dominates: 23-32 ms against 29 ms).
 """
 from __future__ import annotations
 
