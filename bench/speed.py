@@ -7,6 +7,8 @@ Prints, in one process:
    evaluated particle by particle in a Python loop, same candidates, same process;
    and against a compiled C reference of the same arithmetic (bench/cost_ref.c, gcc
    -O3, ctypes; brute force over every segment and obstacle), in us per candidate;
+4. HGAMCPSO's two call orders compared on quality (20 seeds each): 4-D Rosenbrock
+   (tests/test_optimizers.py's problem) and path length on the paper scenario;
 3. the cold start of `path-toolkit plan --help` and of one `path-toolkit plan`
    (fresh interpreters), and which heavy packages a plan imports.
 
@@ -94,6 +96,23 @@ def compiled_reference(cost, X, f_pop, t_pop) -> None:
                  ["compiled C reference", f"{t_c / n * 1e6:.2f}", "1.00"]]))
 
 
+def call_orders(scen, n: int = 20) -> None:
+    """Section 4: the paper's two-call HGAMCPSO order against the one-call order."""
+    from toolkit.optimizers import get_optimizer
+
+    def rosenbrock(X):
+        return np.sum(100.0 * (X[:, 1:] - X[:, :-1] ** 2) ** 2 + (1.0 - X[:, :-1]) ** 2, axis=1)
+
+    hg = get_optimizer("hgamcpso")
+    rows = []
+    for label, seq in (("two calls (paper, default)", True), ("one call", False)):
+        ros = np.array([hg(rosenbrock, [(-5.0, 10.0)] * 4, seed=s, sequential=seq).cost for s in range(n)])
+        lengths = np.array([plan(scen, "hgamcpso", seed=s, sequential=seq).length_m for s in range(n)])
+        rows.append([label, f"{np.median(ros):.3f}", f"{int(np.sum(ros > 3.0))}/{n}", f"{np.median(lengths):.3f}"])
+    print(f"\n4. HGAMCPSO call orders, {n} seeds each (Rosenbrock d = 4 on [-5, 10]^4, local minimum 3.70; 3.0 is the test threshold)")
+    print(table(["order", "rosenbrock_median", "above_3.0", "paper_scene_median_m"], rows))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
@@ -134,6 +153,8 @@ def main() -> None:
                  ["particle by particle loop", f"{t_loop * 1e3:.3f}", f"{t_loop / t_pop:.1f}x slower"]]))
 
     compiled_reference(cost, X, f_pop, t_pop)
+
+    call_orders(scen)
 
     probe = ("import sys, time; t=time.perf_counter(); import toolkit.cli, toolkit.planning, "
              "toolkit.optimizers.hgamcpso; print(sorted(m for m in ('toppra','cvxpy','casadi','ruckig','scipy') "
