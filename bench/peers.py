@@ -73,7 +73,8 @@ def run_toolkit(sc, seed, exact_len, pipeline=None):
     wall = time.perf_counter() - t0
     ok, ratio = score(r.best_path_m, sc, exact_len)
     meta_ok, meta_ratio = score(r.path_m, sc, exact_len)
-    return {"valid": ok, "ratio": ratio, "wall_s": wall, "meta_valid": meta_ok, "meta_ratio": meta_ratio,
+    return {"valid": ok, "ratio": ratio, "wall_s": wall, "meta_s": r.wall_time_s, "meta_valid": meta_ok,
+            "meta_ratio": meta_ratio,
             "source": r.pipeline.source, "refinements": r.pipeline.refinements, "scene": sc.name, "seed": seed}
 
 
@@ -135,7 +136,9 @@ def main(argv=None) -> int:
         return 0
     rows = [dict(run_toolkit(sc, seed, exact[sc.name]), group=g) for g, sc in scenes for seed in range(args.seeds)]
     budget = statistics.median(r["wall_s"] for r in rows)
-    print(f"toolkit median wall time {budget:.3f} s: the OMPL planners' time per run")
+    meta_s = statistics.median(r["meta_s"] for r in rows)
+    print(f"toolkit median wall time {budget:.3f} s (the OMPL planners' time per run); the metaheuristic alone "
+          f"{meta_s:.3f} s, so the whole pipeline takes {budget / meta_s:.2f}x the metaheuristic's time")
 
     ok, msg = ompl_available() if not args.no_ompl else (False, "--no-ompl")
     peers = {}

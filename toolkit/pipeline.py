@@ -19,7 +19,8 @@ Around it, three stages, each switchable in :class:`PipelineSettings`:
    visited.
 3. **More control points** when no candidate of the run is collision-free and no
    refinement certifies: the metaheuristic is run again with ``grow_points`` control
-   points (a 4-point spline cannot thread narrow gaps), and stages 1-2 repeat.
+   points, 6, 8, then 12 (a 4-point spline cannot thread narrow gaps), and stages 1-2
+   repeat.
 
 The answer is the shortest refined path that passed :func:`toolkit.geometry.certify`.
 
@@ -76,7 +77,7 @@ class PipelineSettings:
     max_flip_refines: int = 3
     touch_m: float = 1e-3
     flip_gap_m: float = 0.02
-    grow_points: tuple[int, ...] = (6, 8)
+    grow_points: tuple[int, ...] = (6, 8, 12)
     feasible_only: bool = True
     flip_feasible_only: bool = True
 

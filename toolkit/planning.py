@@ -314,7 +314,10 @@ class PlanResult:
     ``path_m`` (N, 2) is the sampled spline in m; ``valid`` and ``min_clearance_m``
     come from :func:`toolkit.geometry.certify`. ``iterations_to_best``: the
     iteration at which the returned path was first evaluated. ``refined`` is the
-    :class:`toolkit.refine.RefineResult` when refinement was asked for.
+    :class:`toolkit.refine.RefineResult` when refinement was asked for: the shortest
+    certified path of the refinement pipeline (:mod:`toolkit.pipeline`), whose
+    :class:`toolkit.pipeline.PipelineReport` is ``pipeline``; ``path_m`` and
+    ``length_m`` stay the metaheuristic's own answer.
     """
 
     scenario: Scenario
