@@ -91,12 +91,12 @@ def summary(label, rows, key="ratio", valid="valid"):
 
 
 ABLATION = [
-    ("refine the answer only", dict(n_classes=1, max_flip_refines=0, grow_points=())),
-    ("+ archive classes", dict(max_flip_refines=0, grow_points=())),
-    ("+ side flips", dict(grow_points=())),
-    ("+ more control points (default)", {}),
-    ("default, flips also infeasible", dict(flip_feasible_only=False)),
-    ("default, 5 classes x 3 per call", dict(n_classes=5, per_call=3)),
+    ("refine the answer only", dict(n_classes=1, max_flip_refines=0, grow_points=(), restarts=0)),
+    ("+ archive classes", dict(max_flip_refines=0, grow_points=(), restarts=0)),
+    ("+ side flips", dict(grow_points=(), restarts=0)),
+    ("+ more control points", dict(restarts=0)),
+    ("+ 6 restarts x 12 it (default)", {}),
+    ("2 restarts x 30 it", dict(restarts=2, restart_iter=30)),
 ]
 
 

@@ -2,9 +2,12 @@
 to the shortest certified path it can reach, without the exact solver.
 
 The metaheuristic itself is untouched (its own answer stays in ``PlanResult``).
-Around it, three stages, each switchable in :class:`PipelineSettings`:
+Around it, these stages, each switchable in :class:`PipelineSettings`:
 
-1. **Classes from the run's archive.** Every population the optimizer evaluated is
+0. **Short restarts.** ``restarts`` more runs of the same algorithm with other seeds
+   and ``restart_iter`` iterations each; their evaluated populations join the run's
+   archive (a swarm converges into one class; independent short runs land in others).
+1. **Classes from the archive.** Every population the optimizer evaluated is
    kept; the best ``per_call`` candidates of each cost call form a pool spanning the
    whole run (early, diverse populations included). The pool's paths get a homotopy
    signature (:func:`toolkit.homotopy.winding_signatures`), and the best candidate of
@@ -33,7 +36,9 @@ Tried and dropped (``bench/peers.py --ablation`` prints the stage-by-stage table
 * refining the straight start-goal line as one more candidate: optimal on 20 of 34
   scenes but no certified result on 9, at 0.18 s per refinement;
 * cheaper screening refinements with 25-30 waypoints instead of 50: no faster (the
-  IPOPT set-up dominates: 23-32 ms against 29 ms).
+  IPOPT set-up dominates: 23-32 ms against 29 ms);
+* relaxation moves (refine without a touched obstacle, then round either side of
+  it): none of 14 runs above 1.01 came below it.
 """
 from __future__ import annotations
 
@@ -69,6 +74,8 @@ class PipelineSettings:
         collision-free and no refinement certifies (empty: no re-run).
     feasible_only : archive classes from collision-free candidates only (when any).
     flip_feasible_only : refine only flipped guesses that are collision-free.
+    restarts : extra short runs of the same algorithm (other seeds, ``restart_iter``
+        iterations) whose archives join the class pool (0: none).
     """
 
     n_classes: int = 3
@@ -80,6 +87,8 @@ class PipelineSettings:
     grow_points: tuple[int, ...] = (6, 8, 12)
     feasible_only: bool = True
     flip_feasible_only: bool = True
+    restarts: int = 6
+    restart_iter: int = 12
 
     def __post_init__(self):
         for name in ("n_classes", "per_call", "signature_stride", "max_flip_refines"):

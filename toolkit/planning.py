@@ -477,7 +477,13 @@ def _refine_pipeline(scenario, cost, archive, x, run, settings, refine_options):
     points while nothing is collision-free (``settings.grow_points``)."""
     from .pipeline import refine_best
 
-    refined, report = refine_best(cost, archive.evaluated, x, scenario, settings, refine_options)
+    evaluated = list(archive.evaluated)
+    for j in range(settings.restarts):
+        seed = None if run["seed"] is None else int(run["seed"]) + 7919 * (j + 1)
+        extra = _run_metaheuristic(scenario, n_points=cost.n_points,
+                                   **dict(run, seed=seed, max_iter=settings.restart_iter, callback=None))
+        evaluated += extra[1].evaluated
+    refined, report = refine_best(cost, evaluated, x, scenario, settings, refine_options)
     for n_points in settings.grow_points:
         if refined.valid or archive.best_x is not None:
             break
