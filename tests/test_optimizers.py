@@ -434,3 +434,16 @@ def test_readme_signature_gives_the_code_defaults():
     params = inspect.signature(minimize).parameters
     code = {k: p.default for k, p in params.items() if p.default is not inspect.Parameter.empty}
     assert documented == code
+
+
+def test_hgamcpso_one_call_order():
+    """sequential=False: one cost call per iteration, the same evaluations, still optimises."""
+    f, bounds, tol = SPHERE
+    calls = {}
+    for seq in (True, False):
+        c = Counting(f, bounds)
+        res = run("hgamcpso", c, bounds, seed=0, max_iter=30, sequential=seq)
+        calls[seq] = c.calls
+        assert res.evaluations == 50 + 30 * EVALS_PER_ITER["hgamcpso"] and c.out_of_bounds == 0
+    assert calls[True] == 1 + 2 * 30 and calls[False] == 1 + 30
+    assert run("hgamcpso", f, bounds, seed=0, sequential=False).cost < tol

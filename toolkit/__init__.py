@@ -23,7 +23,7 @@ _EXPORTS = {
     "study": "study", "write_study_csv": "study", "STUDY_COLUMNS": "study", "OPTIMAL_CLASS_TOL": "study",
     "random_scenario": "generate",
     "exact_shortest_path": "exact", "ExactPath": "exact", "Arc": "exact", "Segment": "exact",
-    "UnreachableError": "exact", "refine": "refine",
+    "UnreachableError": "exact", "refine": "refine", "PipelineSettings": "pipeline",
     "smooth_path": "timing", "toppra_time_law": "timing", "TimingError": "timing",
     "fit_reference": "reference", "NotMonotoneError": "reference",
     "make_profile": "profile", "certify_executed": "profile", "check_profile": "profile", "write_profile_csv": "profile",

@@ -50,6 +50,7 @@ from .geometry import Certificate, certify, path_length
 from .optimizers import OptimizeResult, get_optimizer
 from .paths import spline_paths
 from .errors import InputError
+from .pipeline import PipelineSettings
 from .scenario import Scenario
 
 __all__ = ["PathCost", "PlanResult", "plan", "FORMULATIONS", "free_space_init"]
@@ -264,9 +265,11 @@ class _FeasibleArchive:
         self.iteration = 0
         self.found_at = 0
         self.history: list[float] = []
+        self.evaluated: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (X, cost, feasible) per call
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
         f, length, feasible = self.cost.evaluate(X)
+        self.evaluated.append((np.array(X), f, feasible))  # a copy: swarms move X in place
         if feasible.any():
             k = int(np.argmin(np.where(feasible, length, np.inf)))
             if length[k] < self.best_length:
@@ -312,7 +315,10 @@ class PlanResult:
     ``path_m`` (N, 2) is the sampled spline in m; ``valid`` and ``min_clearance_m``
     come from :func:`toolkit.geometry.certify`. ``iterations_to_best``: the
     iteration at which the returned path was first evaluated. ``refined`` is the
-    :class:`toolkit.refine.RefineResult` when refinement was asked for.
+    :class:`toolkit.refine.RefineResult` when refinement was asked for: the shortest
+    certified path of the refinement pipeline (:mod:`toolkit.pipeline`), whose
+    :class:`toolkit.pipeline.PipelineReport` is ``pipeline``; ``path_m`` and
+    ``length_m`` stay the metaheuristic's own answer.
     """
 
     scenario: Scenario
@@ -331,6 +337,7 @@ class PlanResult:
     refined: object | None = None
     options: dict = field(default_factory=dict)
     run_options: dict = field(default_factory=dict)  # max_evaluations, refine_options: for provenance
+    pipeline: object | None = None  # toolkit.pipeline.PipelineReport when refined
 
     @property
     def valid(self) -> bool:
@@ -416,7 +423,7 @@ def _finite_or_none(v: float) -> float | None:
 
 
 def _check_plan_arguments(scenario, algorithm, *, seed, pop_size, max_iter, n_points, n_samples, formulation,
-                          beta, init, max_evaluations, refine, refine_options, callback) -> None:
+                          beta, init, max_evaluations, refine, refine_options, callback, pipeline=None) -> None:
     """Refuse bad arguments of :func:`plan` up front, each an :class:`InputError` naming it,
     and a population whose distance arrays would not fit in memory."""
     from . import _checks as chk
@@ -443,6 +450,8 @@ def _check_plan_arguments(scenario, algorithm, *, seed, pop_size, max_iter, n_po
         chk.non_negative(beta, "beta")
     if init not in ("free", "uniform"):
         raise InputError(f"init: expected 'free' or 'uniform', got {chk.safe_text(repr(init), 40)}")
+    if pipeline is not None and not isinstance(pipeline, PipelineSettings):
+        raise InputError(f"pipeline: expected a PipelineSettings, got {type(pipeline).__name__}")
     if not isinstance(refine, bool):
         raise InputError(f"refine: expected True or False, got {chk.safe_text(repr(refine), 40)}")
     if refine_options is not None and not isinstance(refine_options, dict):
@@ -459,7 +468,7 @@ def plan(scenario: Scenario, algorithm: str = "hgamcpso", *, seed: int | None = 
          pop_size: int = 50, max_iter: int = 100, n_points: int = 4, n_samples: int = 200,
          formulation: str = "penalty", beta: float | None = None, init: str = "free",
          max_evaluations: int | None = None, refine: bool = False, refine_options: dict | None = None,
-         callback=None, **algorithm_options) -> PlanResult:
+         pipeline: PipelineSettings | None = None, callback=None, **algorithm_options) -> PlanResult:
     """Plan a path for ``scenario`` with a metaheuristic, optionally refined by CasADi.
 
     Parameters
@@ -471,7 +480,12 @@ def plan(scenario: Scenario, algorithm: str = "hgamcpso", *, seed: int | None = 
     n_samples : points of the sampled path (the result contract wants >= 200).
     formulation, beta : the cost and the answer rule, see the module docstring.
     init : "free" (free-space, ordered; default) or "uniform" initial population.
-    refine : also run :func:`toolkit.refine.refine` on the result.
+    refine : also run the refinement pipeline (:mod:`toolkit.pipeline`): the best
+        candidates of several homotopy classes of the run, side flips, more control
+        points when nothing is collision-free; ``refined`` is the shortest certified
+        refinement, ``path_m`` stays the metaheuristic's own answer.
+    refine_options : keyword arguments of :func:`toolkit.refine.refine`.
+    pipeline : :class:`toolkit.pipeline.PipelineSettings` (None: the defaults).
     callback : passed to the optimizer, ``callback(iteration, best_x, best_cost) -> stop``.
 
     Returns
@@ -483,7 +497,33 @@ def plan(scenario: Scenario, algorithm: str = "hgamcpso", *, seed: int | None = 
     _check_plan_arguments(scenario, algorithm, seed=seed, pop_size=pop_size, max_iter=max_iter,
                           n_points=n_points, n_samples=n_samples, formulation=formulation, beta=beta, init=init,
                           max_evaluations=max_evaluations, refine=refine, refine_options=refine_options,
-                          callback=callback)
+                          callback=callback, pipeline=pipeline)
+    run = dict(algorithm=algorithm, seed=seed, pop_size=pop_size, max_iter=max_iter, n_samples=n_samples,
+               formulation=formulation, beta=beta, init=init, max_evaluations=max_evaluations,
+               callback=callback, algorithm_options=algorithm_options)
+    t0 = time.perf_counter()
+    cost, archive, res, x, found_at = _run_metaheuristic(scenario, n_points=n_points, **run)
+    path = cost.paths(x[None])[0]
+    wall = time.perf_counter() - t0
+    cert = certify(path, scenario)
+    refined = report = None
+    if refine:
+        refined, report = _refine_pipeline(scenario, cost, archive, x, run, pipeline or PipelineSettings(),
+                                           refine_options)
+    return PlanResult(
+        scenario=scenario, algorithm=algorithm.lower(), seed=seed, pop_size=pop_size, max_iter=max_iter,
+        path_m=path, control_points_m=x.reshape(n_points, 2), length_m=float(path_length(path)),
+        certificate=cert, optimizer=res, wall_time_s=wall, iterations_to_best=int(found_at),
+        feasible_history_m=np.asarray(archive.history), refined=refined, pipeline=report,
+        options={"n_points": n_points, "n_samples": n_samples, "formulation": formulation, "beta": cost.beta,
+                 "init": init, **algorithm_options},
+        run_options={"max_evaluations": max_evaluations, "refine_options": dict(refine_options or {})},
+    )
+
+
+def _run_metaheuristic(scenario: Scenario, *, algorithm, seed, pop_size, max_iter, n_points, n_samples,
+                       formulation, beta, init, max_evaluations, callback, algorithm_options):
+    """One optimizer run through the feasibility archive: (cost, archive, result, answer x, found_at)."""
     cost = PathCost(scenario, n_points=n_points, n_samples=n_samples, formulation=formulation, beta=beta)
     archive = _FeasibleArchive(cost)
 
@@ -492,30 +532,33 @@ def plan(scenario: Scenario, algorithm: str = "hgamcpso", *, seed: int | None = 
         return callback(it, x, f) if callback is not None else None
 
     minimize = get_optimizer(algorithm)
-    t0 = time.perf_counter()
     res = minimize(archive, cost.bounds, pop_size=pop_size, max_iter=max_iter, seed=seed,
                    callback=on_iteration, max_evaluations=max_evaluations,
                    init=free_space_init(scenario, n_points) if init == "free" else None, **algorithm_options)
     if len(archive.history) < len(res.history):  # a budget stop ends mid-iteration, uncalled
         archive.end_iteration(len(archive.history))
     if formulation != "paper" and archive.best_x is not None:
-        x, found_at = archive.best_x, archive.found_at
-    else:
-        x, found_at = res.x, res.iterations_to_best
-    path = cost.paths(x[None])[0]
-    wall = time.perf_counter() - t0
-    cert = certify(path, scenario)
-    refined = None
-    if refine:
-        from .refine import refine as refine_path
+        return cost, archive, res, archive.best_x, archive.found_at
+    return cost, archive, res, res.x, res.iterations_to_best
 
-        refined = refine_path(path, scenario, **(refine_options or {}))
-    return PlanResult(
-        scenario=scenario, algorithm=algorithm.lower(), seed=seed, pop_size=pop_size, max_iter=max_iter,
-        path_m=path, control_points_m=x.reshape(n_points, 2), length_m=float(path_length(path)),
-        certificate=cert, optimizer=res, wall_time_s=wall, iterations_to_best=int(found_at),
-        feasible_history_m=np.asarray(archive.history), refined=refined,
-        options={"n_points": n_points, "n_samples": n_samples, "formulation": formulation, "beta": cost.beta,
-                 "init": init, **algorithm_options},
-        run_options={"max_evaluations": max_evaluations, "refine_options": dict(refine_options or {})},
-    )
+
+def _refine_pipeline(scenario, cost, archive, x, run, settings, refine_options):
+    """:func:`toolkit.pipeline.refine_best`, re-running the optimizer with more control
+    points while nothing is collision-free (``settings.grow_points``)."""
+    from .pipeline import refine_best
+
+    evaluated = list(archive.evaluated)
+    for j in range(settings.restarts):
+        seed = None if run["seed"] is None else int(run["seed"]) + 7919 * (j + 1)
+        extra = _run_metaheuristic(scenario, n_points=cost.n_points,
+                                   **dict(run, seed=seed, max_iter=settings.restart_iter, callback=None))
+        evaluated += extra[1].evaluated
+    refined, report = refine_best(cost, evaluated, x, scenario, settings, refine_options)
+    for n_points in settings.grow_points:
+        if refined.valid or archive.best_x is not None:
+            break
+        cost, archive, _, x, _ = _run_metaheuristic(scenario, n_points=n_points, **dict(run, callback=None))
+        grown, report = refine_best(cost, archive.evaluated, x, scenario, settings, refine_options)
+        if grown.valid:
+            refined = grown
+    return refined, report
