@@ -8,7 +8,7 @@ Targets (issue "Gradient refinement with CasADi, and the exact optimum as certif
 * On the bundled scenarios (``data/*.json``) and ``--random`` seeded random scenes of 10-30
   obstacles (``bench/scenes.py``), HGAMCPSO with the planner's default settings
   (pop 50, 100 iterations, 4 control points, penalty cost) and ``--seeds`` seeds per scene,
-  followed by ``toolkit.refine.refine`` (default options): refined length / exact optimum
+  followed by ``toolkit.refinement.refine`` (default options): refined length / exact optimum
   <= 1.001 in the median and <= 1.02 in the worst case, every refined path certified
   valid (``toolkit.geometry.certify``, done by ``refine`` and re-checked here).
 * Refinement time on the paper scenario < 0.3 s (median over runs); the exact solver on
@@ -19,7 +19,7 @@ Targets (issue "Gradient refinement with CasADi, and the exact optimum as certif
   motion validator; its path is certified with ``toolkit.geometry.certify``.
 
 Homotopy class. A run is "in the optimal class" when its refined length is within 0.1 %
-of the exact optimum (``toolkit.study.OPTIMAL_CLASS_TOL``). For the others the bench also
+of the exact optimum (``toolkit.studies.OPTIMAL_CLASS_TOL``). For the others the bench also
 says *why*: it closes the refined path with the exact path reversed and counts the
 loop's winding number round every obstacle centre. All zero: the refined path goes the
 same way round every obstacle as the optimum, so the gap is the refinement's own
@@ -54,7 +54,7 @@ from toolkit.exact import exact_shortest_path  # noqa: E402
 from toolkit.geometry import certify, path_length  # noqa: E402
 from toolkit.planning import plan  # noqa: E402
 from toolkit.scenario import Scenario, load_scenario  # noqa: E402
-from toolkit.study import OPTIMAL_CLASS_TOL  # noqa: E402
+from toolkit.studies import OPTIMAL_CLASS_TOL  # noqa: E402
 
 BUNDLED = ("paper_experiment1", "sparse_3", "cluttered_28")
 MEDIAN_TARGET, WORST_TARGET = 1.001, 1.02
@@ -120,7 +120,7 @@ def run_rrtstar(task):
     # the same refinement as the metaheuristic's paths get, from RRT*'s raw path
     out["refined_valid"], out["refined_ratio"] = False, math.nan
     if out["raw_valid"]:
-        from toolkit.refine import refine
+        from toolkit.refinement import refine
 
         rr = refine(run["path"], sc)
         if rr.valid and certify(rr.path_m, sc).valid:
@@ -337,7 +337,7 @@ def main(argv=None) -> int:
                   f"{max(sim, default=math.nan):>8.4f}   {pct(rf, 50):>15.5f}{max(rf, default=math.nan):>8.4f}"
                   f"{100 * opt / len(rs):>8.0f}%{statistics.median(r['iterations'] for r in rs):>8.0f}")
         print("(valid: an exact solution found in time and certified by toolkit.geometry.certify; +simplify: "
-              "OMPL's simplifySolution() on it, all valid when RRT* is; +refine: toolkit.refine.refine on the raw "
+              "OMPL's simplifySolution() on it, all valid when RRT* is; +refine: toolkit.refinement.refine on the raw "
               "RRT* path, optimal = within 0.1 % of exact; iters: RRT* iterations, median)")
     print()
     print(f"total wall time {time.perf_counter() - t_start:.1f} s")

@@ -59,7 +59,7 @@ from toolkit.exact import exact_shortest_path  # noqa: E402
 from toolkit.optimizers import ALGORITHMS, get_optimizer  # noqa: E402
 from toolkit.planning import plan  # noqa: E402
 from toolkit.scenario import load_scenario  # noqa: E402
-from toolkit.study import STUDY_COLUMNS, study  # noqa: E402
+from toolkit.studies import STUDY_COLUMNS, study  # noqa: E402
 
 #: Table I of the paper: best path length (cm) and best number of iterations.
 PAPER_TABLE1 = {"ga": (742.131, 72), "fa": (743.555, 65), "mcpso": (738.992, 60),

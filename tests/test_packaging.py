@@ -103,10 +103,21 @@ def test_notebooks_import_only_from_toolkit(name):
     imports = _toolkit_imports(code)
     assert imports, "the notebook uses the toolkit"
     for module, names in imports:
-        if (module, names) == ("toolkit.study", ["study"]):
-            continue  # until the module is renamed, `from toolkit import study` gives the module (W6)
         assert module == "toolkit", f"{name} imports from {module}"
         assert set(names) <= set(toolkit.__all__), set(names) - set(toolkit.__all__)
+
+
+def test_exported_functions_are_not_shadowed_by_submodules():
+    """W6: `from toolkit import study` must give the function even after every submodule
+    has been imported (a submodule named like an export would replace it)."""
+    code = ("import importlib, pkgutil, toolkit\n"
+            "for m in pkgutil.iter_modules(toolkit.__path__):\n"
+            "    if m.name != '__main__': importlib.import_module('toolkit.' + m.name)\n"
+            "from toolkit import study, refine, plan, minimize\n"
+            "assert all(callable(f) and not hasattr(f, '__path__') and type(f).__name__ == 'function'\n"
+            "           for f in (study, refine, plan, minimize)), (study, refine)\n")
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
 
 
 def test_bench_and_readme_names_are_exported():

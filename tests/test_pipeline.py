@@ -9,7 +9,7 @@ import pytest
 from toolkit.homotopy import winding_signatures
 from toolkit.pipeline import PipelineSettings, flipped_guesses
 from toolkit.planning import plan
-from toolkit.refine import densify_polyline, refine, resample_polyline
+from toolkit.refinement import densify_polyline, refine, resample_polyline
 from toolkit.scenario import load_scenario, scenario_from_dict
 
 from conftest import DATA

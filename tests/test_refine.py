@@ -1,4 +1,4 @@
-"""Tests of toolkit.refine: CasADi/IPOPT local refinement of a planned path."""
+"""Tests of toolkit.refinement: CasADi/IPOPT local refinement of a planned path."""
 from __future__ import annotations
 
 import dataclasses
@@ -9,7 +9,7 @@ import pytest
 
 from toolkit.exact import exact_shortest_path
 from toolkit.geometry import certify, path_length, segment_point_distance
-from toolkit.refine import (
+from toolkit.refinement import (
     RefineResult,
     densify_polyline,
     refine,

@@ -5,7 +5,7 @@ import pytest
 
 from toolkit.cli import main
 from toolkit.scenario import load_scenario
-from toolkit.study import STUDY_COLUMNS, study, write_study_csv
+from toolkit.studies import STUDY_COLUMNS, study, write_study_csv
 
 SMALL = dict(pop_size=12, max_iter=10)
 TIMING = {"wall_time_s", "refine_time_s"}
@@ -87,7 +87,7 @@ from pathlib import Path
 import numpy as np
 
 from toolkit.errors import InputError
-from toolkit.study import StudyInterrupted, format_summary, read_study_csv, summarize
+from toolkit.studies import StudyInterrupted, format_summary, read_study_csv, summarize
 
 ROOT = Path(__file__).resolve().parent.parent
 THREE = [str(ROOT / "data" / f) for f in ("sparse_3.json", "paper_experiment1.json", "cluttered_28.json")]
@@ -390,7 +390,7 @@ def test_csv_to_stdout_streams_the_rows(capsys):
 WATCHDOG_ONLY = """
 import multiprocessing as mp, os, sys, time
 sys.path.insert(0, {root!r})
-import toolkit.study as st
+import toolkit.studies as st
 
 def child():
     sys.platform = "darwin"  # no prctl: only the watchdog thread can notice the parent's death

@@ -294,7 +294,7 @@ def cmd_avoid(args) -> int:
 
 
 def cmd_study(args) -> int:
-    from .study import StudyInterrupted, WorkerDied, format_summary, study, summarize
+    from .studies import StudyInterrupted, WorkerDied, format_summary, study, summarize
 
     scenarios = [_load(p) for p in args.scenarios]
     algorithms = args.algorithms or list(ALGORITHM_NAMES)

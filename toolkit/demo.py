@@ -34,7 +34,7 @@ def run_demo(out_dir: Path) -> int:
     from .provenance import provenance
     from .plot import plot_convergence, plot_paths
     from .scenario import load_scenario
-    from .study import result_row, write_study_csv
+    from .studies import result_row, write_study_csv
 
     out_dir = Path(out_dir)
     scen = load_scenario(bundled_path("paper_experiment1"))

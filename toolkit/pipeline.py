@@ -12,7 +12,7 @@ Around it, these stages, each switchable in :class:`PipelineSettings`:
    whole run (early, diverse populations included). The pool's paths get a homotopy
    signature (:func:`toolkit.homotopy.winding_signatures`), and the best candidate of
    each of the ``n_classes`` best classes (ranked by their best cost) is refined
-   (:func:`toolkit.refine.refine`). A swarm converges into one class; refinement is
+   (:func:`toolkit.refinement.refine`). A swarm converges into one class; refinement is
    local and keeps it, so refining only the optimizer's answer stays round the
    wrong side of an obstacle whenever the swarm settled there.
 2. **Side flips.** From the shortest refined path, for each obstacle it touches the
@@ -50,7 +50,7 @@ import numpy as np
 
 from .geometry import certify, segment_point_distance
 from .homotopy import winding_signatures
-from .refine import RefineResult, refine
+from .refinement import RefineResult, refine
 from .scenario import Scenario
 
 __all__ = ["PipelineSettings", "PipelineReport", "class_candidates", "flipped_guesses", "refine_best"]

@@ -315,7 +315,7 @@ class PlanResult:
     ``path_m`` (N, 2) is the sampled spline in m; ``valid`` and ``min_clearance_m``
     come from :func:`toolkit.geometry.certify`. ``iterations_to_best``: the
     iteration at which the returned path was first evaluated. ``refined`` is the
-    :class:`toolkit.refine.RefineResult` when refinement was asked for: the shortest
+    :class:`toolkit.refinement.RefineResult` when refinement was asked for: the shortest
     certified path of the refinement pipeline (:mod:`toolkit.pipeline`), whose
     :class:`toolkit.pipeline.PipelineReport` is ``pipeline``; ``path_m`` and
     ``length_m`` stay the metaheuristic's own answer.
@@ -371,7 +371,7 @@ class PlanResult:
                    self.algorithm, **{k: v for k, v in self.options.items() if k not in path_keys}),
                "refine": self.refined is not None}
         if self.refined is not None:
-            from .refine import refine
+            from .refinement import refine
 
             out["refine_settings"] = keyword_defaults(refine, **self.run_options.get("refine_options", {}))
         return out
@@ -484,7 +484,7 @@ def plan(scenario: Scenario, algorithm: str = "hgamcpso", *, seed: int | None = 
         candidates of several homotopy classes of the run, side flips, more control
         points when nothing is collision-free; ``refined`` is the shortest certified
         refinement, ``path_m`` stays the metaheuristic's own answer.
-    refine_options : keyword arguments of :func:`toolkit.refine.refine`.
+    refine_options : keyword arguments of :func:`toolkit.refinement.refine`.
     pipeline : :class:`toolkit.pipeline.PipelineSettings` (None: the defaults).
     callback : passed to the optimizer, ``callback(iteration, best_x, best_cost) -> stop``.
 

@@ -18,7 +18,7 @@ resumed file that belong to no task of the study are kept, after the others.
 
 The worker processes of the default pool die with their parent (Linux
 ``PR_SET_PDEATHSIG``, plus a watchdog thread on other systems) and ignore Ctrl-C:
-the parent stops them. Progress is logged on the ``toolkit.study`` logger, or
+the parent stops them. Progress is logged on the ``toolkit.studies`` logger, or
 shown as a tqdm bar when stderr is a terminal.
 """
 from __future__ import annotations
@@ -602,7 +602,7 @@ def study(scenarios: Sequence[Scenario], algorithms: Iterable[str], seeds: Itera
         ``workers`` processes, capped at the number of tasks and of CPUs (closed at
         the end). A given executor is not shut down.
     progress : True: a tqdm bar when stderr is a terminal, else INFO lines on the
-        ``toolkit.study`` logger; a callable gets (done, total, row); False: nothing.
+        ``toolkit.studies`` logger; a callable gets (done, total, row); False: nothing.
     refine : also refine each path (adds refined columns).
     exact : compute each scenario's exact optimum once and report ratios to it.
     out : CSV path (or "-" for stdout): rows are streamed to it as they finish and
