@@ -152,7 +152,7 @@ def main(argv=None) -> int:
                     prow.append({"valid": v, "ratio": ratio, "wall_s": o["wall_s"], "group": g})
             peers[name] = prow
     else:
-        print(f"OMPL planners skipped ({msg}); `pip install path-toolkit[peers]` (the ompl wheel) to run them")
+        print(f"OMPL planners skipped ({msg}); `pip install 'diffdrive-path-toolkit[peers]'` (the ompl wheel) to run them")
 
     print()
     print("length / exact optimum over valid runs; valid = certified by toolkit.geometry.certify (exact segments)")

@@ -138,7 +138,7 @@ def _read_pixels(path: Path, where: str) -> np.ndarray:
     try:
         from PIL import Image
     except ImportError:  # pragma: no cover - depends on the install
-        raise MapError(f"{where}: reading map images needs Pillow (pip install 'path-toolkit[maps]')") from None
+        raise MapError(f"{where}: reading map images needs Pillow (pip install 'diffdrive-path-toolkit[maps]')") from None
     try:
         with Image.open(path) as img:
             img.load()
@@ -164,7 +164,7 @@ def load_map(path: str | os.PathLike) -> OccupancyGrid:
     try:
         import yaml
     except ImportError:  # pragma: no cover - depends on the install
-        raise MapError(f"{p}: reading maps needs PyYAML (pip install 'path-toolkit[maps]')") from None
+        raise MapError(f"{p}: reading maps needs PyYAML (pip install 'diffdrive-path-toolkit[maps]')") from None
     try:
         data = yaml.safe_load(p.read_text(encoding="utf-8"))
     except FileNotFoundError:
