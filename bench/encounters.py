@@ -6,7 +6,7 @@ Run:  /work/venv/bin/python bench/encounters.py [--n 500] [--workers 2] [--seed 
 Scenes: the bundled scenarios with static obstacles (``data/paper_experiment1.json``,
 ``data/sparse_3.json``, ``data/cluttered_28.json``), encounter ``i`` on scene ``i mod 3``.
 Nominal path: the certified exact shortest path (``toolkit.exact``), driven by the nominal
-profile at 0.7 of the wheel limits (``toolkit.dynamic.nominal_trajectory``).
+profile at 0.7 of the wheel limits (``toolkit.avoid.nominal.nominal_trajectory``).
 
 Encounters (seeded, ``numpy.random.default_rng((seed, i))``): one to three obstacles
 (probabilities 0.5 / 0.3 / 0.2), each placed so that without avoidance it breaches N on
@@ -41,7 +41,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from toolkit.dynamic import nominal_trajectory, random_encounter, run_avoidance  # noqa: E402
+from toolkit.avoid.nominal import nominal_trajectory  # noqa: E402
+from toolkit.avoid.simulator import run_avoidance  # noqa: E402
+from toolkit.avoid.study import random_encounter  # noqa: E402
 from toolkit.exact import exact_shortest_path  # noqa: E402
 from toolkit.profile import check_profile  # noqa: E402
 from toolkit.scenario import load_scenario  # noqa: E402
@@ -63,7 +65,7 @@ def scene(name: str):
 
 
 def make_encounter(i: int, seed: int = 0):
-    """Encounter ``i``: ``(scene name, tuple of MovingObstacle)`` (``toolkit.dynamic.random_encounter``)."""
+    """Encounter ``i``: ``(scene name, tuple of MovingObstacle)`` (``toolkit.avoid.study.random_encounter``)."""
     rng = np.random.default_rng((seed, i))
     name = SCENES[i % len(SCENES)]
     sc, (nom, _, _) = scene(name)

@@ -6,14 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from toolkit.dynamic import (
-    Observation,
-    nominal_trajectory,
-    observe,
-    predict_clearance,
-    robot_radius,
-    run_avoidance,
-)
+from toolkit.avoid.monitor import observe, predict_clearance, robot_radius
+from toolkit.avoid.nominal import nominal_trajectory
+from toolkit.avoid.simulator import run_avoidance
+from toolkit.avoid.types import Observation
 from toolkit.export import read_profile_csv, write_profile_csv
 from toolkit.kinematics import integrate_arcs
 from toolkit.profile import check_profile

@@ -5,11 +5,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from toolkit.dynamic import _Context, nominal_trajectory, observe, run_avoidance
+from toolkit.avoid.monitor import observe
+from toolkit.avoid.nominal import nominal_trajectory
+from toolkit.avoid.simulator import run_avoidance
+from toolkit.avoid.types import DecisionContext
 from toolkit.exact import exact_shortest_path
 from toolkit.geometry import certify, polyline_point_distance
 from toolkit.kinematics import integrate_arcs
-from toolkit.replan import refuge_candidates
+from toolkit.avoid.evade import refuge_candidates
 from toolkit.scenario import MovingObstacle, load_scenario
 
 DATA = Path(__file__).resolve().parent.parent / "data"
@@ -82,7 +85,7 @@ def test_rescale_strategy_does_not_evade(paper):
 def test_refuge_candidates_keep_static_clearance_and_bounds(paper):
     sc0, nom = paper
     sc = sc0.with_changes(moving_obstacles=(HEAD_ON,))
-    ctx = _Context(scenario=sc, robot=sc.robot, safety_m=sc.safety_distance_m, margin_m=0.05, horizon_s=6.0,
+    ctx = DecisionContext(scenario=sc, robot=sc.robot, safety_m=sc.safety_distance_m, margin_m=0.05, horizon_s=6.0,
                    window_s=8.0, rescale_direction="any")
     t = 9.0
     pose = nom[0].sample(t)[0, :3]

@@ -1,4 +1,4 @@
-"""Jerk-limited wheel commands: the ruckig filter (toolkit.timing.WheelJerkFilter) and its use
+"""Jerk-limited wheel commands: the ruckig filter (toolkit.avoid.filter.WheelJerkFilter) and its use
 in the moving-obstacle simulator (run_avoidance(..., jerk_limited=True))."""
 import math
 
@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from test_dynamic import actions, crossing, nominal, scene, t_cross  # noqa: F401 (fixtures)
-from toolkit.dynamic import _jerk_target, nominal_trajectory, run_avoidance
+from toolkit.avoid.filter import WheelJerkFilter, deadbeat_command, jerk_target, rest_reachable
+from toolkit.avoid.nominal import nominal_trajectory
+from toolkit.avoid.simulator import run_avoidance
 from toolkit.profile import check_profile
-from toolkit.timing import WheelJerkFilter
 
 #: (v_max m/s, a_max m/s^2, j_max m/s^3, dt s): the bundled robot, and one whose
 #: acceleration ramp (a/j = 0.8 s) spans several samples
@@ -108,11 +109,10 @@ def test_target_above_the_speed_limit_keeps_the_curvature():
     robot = scene().robot
     pose = np.array([0.0, 0.0, 0.0])
     ref = np.array([0.5, 0.15, 0.6])  # far ahead and turning left: the deadbeat arc is too fast
-    vr, vl = _jerk_target(pose, pose, ref, robot, 1.0)
+    vr, vl = jerk_target(pose, pose, ref, robot, 1.0)
     assert max(abs(vr), abs(vl)) == pytest.approx(robot.max_wheel_speed_mps)
-    from toolkit.dynamic import _deadbeat_command
 
-    dr, dl = _deadbeat_command(pose, ref, robot)
+    dr, dl = deadbeat_command(pose, ref, robot)
     assert max(abs(dr), abs(dl)) > 1.0
     assert vr / vl == pytest.approx(dr / dl)  # same arc, slower
 
@@ -164,13 +164,12 @@ def test_jerk_feedback_gain_is_validated(nominal):
 
 
 def test_rest_reachable_needs_small_speed_and_acceleration():
-    from toolkit.dynamic import _rest_reachable
 
     robot = scene().robot  # a Ts = 0.2 m/s, j Ts^2 = 0.2 m/s
-    assert _rest_reachable((0.15, 0.15), (0.3, 0.3), robot, True)  # braking: 0.3 - 0.3 = 0
-    assert _rest_reachable((0.15, 0.15), (0.0, 0.0), robot, False)  # speed step 0.15 <= 0.2
-    assert not _rest_reachable((0.15, 0.15), (0.0, 0.0), robot, True)  # second difference 0.3 > 0.2
-    assert not _rest_reachable((0.25, 0.0), (0.3, 0.0), robot, False)
+    assert rest_reachable((0.15, 0.15), (0.3, 0.3), robot, True)  # braking: 0.3 - 0.3 = 0
+    assert rest_reachable((0.15, 0.15), (0.0, 0.0), robot, False)  # speed step 0.15 <= 0.2
+    assert not rest_reachable((0.15, 0.15), (0.0, 0.0), robot, True)  # second difference 0.3 > 0.2
+    assert not rest_reachable((0.25, 0.0), (0.3, 0.0), robot, False)
 
 
 @pytest.fixture(scope="module")

@@ -4,11 +4,12 @@ import math
 import numpy as np
 import pytest
 
-from toolkit.dynamic import Observation, _Context, nominal_trajectory
+from toolkit.avoid.nominal import nominal_trajectory
+from toolkit.avoid.types import DecisionContext, Observation, RobotState
 from toolkit.geometry import certify
 from toolkit.kinematics import integrate_arcs
-from toolkit.replan import ReplanNLP, _bspline2_fit, replan_option
-from toolkit.rescale import RescaleQP
+from toolkit.avoid.replan import ReplanNLP, bspline2_fit, replan_option
+from toolkit.avoid.rescale import RescaleQP
 from toolkit.scenario import scenario_from_dict
 
 
@@ -18,7 +19,7 @@ def case():
                              "goal": [7.5, 2.0], "obstacles": [{"center": [5.0, 3.1], "radius": 0.4}]})
     path = np.column_stack([np.linspace(0.5, 7.5, 200), np.full(200, 2.0)])
     traj = nominal_trajectory(path, sc, 0.7)[0]
-    ctx = _Context(scenario=sc, robot=sc.robot, safety_m=0.75, margin_m=0.05, horizon_s=6.0, window_s=8.0,
+    ctx = DecisionContext(scenario=sc, robot=sc.robot, safety_m=0.75, margin_m=0.05, horizon_s=6.0, window_s=8.0,
                    rescale_direction="any")
     ctx.verify_s = 10.0
     ctx.qp = RescaleQP()
@@ -32,12 +33,12 @@ def case():
 def test_bspline_fit_interpolates():
     import casadi as ca
 
-    from toolkit.replan import _bspline2
+    from toolkit.avoid.replan import bspline2
 
     vals = np.sin(np.linspace(0, 3, 20))[None]
-    ctrl = _bspline2_fit(vals)
+    ctrl = bspline2_fit(vals)
     z = ca.SX.sym("z")
-    f = ca.Function("f", [z], [ca.mtimes(ca.DM(ctrl), ca.vertcat(*[_bspline2(z - i, ca) for i in range(20)]))])
+    f = ca.Function("f", [z], [ca.mtimes(ca.DM(ctrl), ca.vertcat(*[bspline2(z - i, ca) for i in range(20)]))])
     got = np.array([float(f(i)) for i in range(1, 19)])
     np.testing.assert_allclose(got, vals[0, 1:19], atol=1e-9)
 
@@ -46,7 +47,7 @@ def test_replan_option_is_checked_and_rejoins(case):
     sc, traj, ctx, t0, obs = case
     pose0 = traj.sample(t0)[0, :3]
     v = traj.sample(t0)[0, 3]
-    opt = replan_option(traj, obs, t0, {"pose": pose0, "wheels": (v, v)}, ctx)
+    opt = replan_option(traj, obs, t0, RobotState(pose=pose0, wheels=(v, v)), ctx)
     assert opt.feasible, opt.reason
     assert opt.predicted_min_distance_m >= 0.775
     new = opt.plan
@@ -93,13 +94,13 @@ def test_window_through_a_static_obstacle_is_refused(case):
     # an obstacle the window would have to go round, inside a wall of static obstacles
     wall = sc.with_changes(obstacles=sc.obstacles + tuple(
         type(sc.obstacles[0])((x, 1.0), 0.45) for x in np.arange(3.0, 8.0, 0.8)))
-    ctx2 = _Context(scenario=wall, robot=sc.robot, safety_m=0.75, margin_m=0.05, horizon_s=6.0, window_s=8.0,
+    ctx2 = DecisionContext(scenario=wall, robot=sc.robot, safety_m=0.75, margin_m=0.05, horizon_s=6.0, window_s=8.0,
                     rescale_direction="any")
     ctx2.verify_s = 10.0
     ctx2.nlp = ctx.nlp
     pose0 = traj.sample(t0)[0, :3]
     v = traj.sample(t0)[0, 3]
-    opt = replan_option(traj, obs, t0, {"pose": pose0, "wheels": (v, v)}, ctx2)
+    opt = replan_option(traj, obs, t0, RobotState(pose=pose0, wheels=(v, v)), ctx2)
     if opt.feasible:  # any plan it offers must be certified against the wall
         poly = opt.plan.polyline()
         local = wall.with_changes(start_m=tuple(poly[0]), goal_m=tuple(poly[-1]))

@@ -4,8 +4,10 @@ import math
 import numpy as np
 import pytest
 
-from toolkit.dynamic import Observation, nominal_trajectory, verify_plan
-from toolkit.rescale import (
+from toolkit.avoid.monitor import verify_plan
+from toolkit.avoid.nominal import nominal_trajectory
+from toolkit.avoid.types import Observation
+from toolkit.avoid.rescale import (
     RescaleQP,
     _accel_true,
     _plan_wheels,

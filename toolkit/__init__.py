@@ -20,7 +20,8 @@ _EXPORTS = {
     "study": "study", "write_study_csv": "study", "random_scenario": "generate",
     "exact_shortest_path": "exact", "refine": "refine",
     "make_profile": "profile", "check_profile": "profile", "write_profile_csv": "profile",
-    "read_profile_csv": "profile", "WheelProfile": "profile", "run_avoidance": "dynamic", "plot_avoidance": "plot_dynamic",
+    "read_profile_csv": "profile", "WheelProfile": "profile", "run_avoidance": "avoid.simulator", "plot_avoidance": "avoid.plot",
+    "AvoidanceController": "avoid.controller", "AvoidanceSettings": "avoid.types",
 }
 
 

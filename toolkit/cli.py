@@ -197,7 +197,7 @@ def _nominal_path(args, scen, command: str):
 
 
 def cmd_avoid(args) -> int:
-    from .dynamic import run_avoidance
+    from .avoid.simulator import run_avoidance
     from .export import write_json_atomic
     from .profile import write_profile_csv
 
@@ -214,7 +214,7 @@ def cmd_avoid(args) -> int:
     if args.out:
         write_json_atomic(args.out, s)
     if args.plot:
-        from .plot_dynamic import plot_avoidance
+        from .avoid.plot import plot_avoidance
 
         plot_avoidance(run, scen, path=args.plot)
     actions = [e["action"] + (f" ({e['mode']})" if e.get("mode") else "") + (" (best effort)" if e.get("best_effort") else "")

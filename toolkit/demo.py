@@ -100,8 +100,8 @@ def run_demo(out_dir: Path, data_dir: Path) -> int:
     # Experiment 2: the same static scene with the paper's moving obstacle
     exp2_file = data_dir / "paper_experiment2.json"
     if exp2_file.exists():
-        from .dynamic import run_avoidance
-        from .plot_dynamic import plot_avoidance
+        from .avoid.simulator import run_avoidance
+        from .avoid.plot import plot_avoidance
 
         exp2 = load_scenario(exp2_file)
         av_rows = []

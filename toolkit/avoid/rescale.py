@@ -58,8 +58,9 @@ import numpy as np
 import osqp
 import scipy.sparse as sp
 
-from .dynamic import Option, Trajectory, verify_plan
-from .kinematics import body_to_wheel_speeds
+from ..kinematics import body_to_wheel_speeds
+from .monitor import verify_plan
+from .types import DecisionContext, Observation, Option, Trajectory
 
 __all__ = ["RescaleQP", "QPSolution", "conflict_intervals", "conflict_zones", "warp_trajectory",
            "rescale_options"]
@@ -71,7 +72,7 @@ __all__ = ["RescaleQP", "QPSolution", "conflict_intervals", "conflict_zones", "w
 def conflict_intervals(points: np.ndarray, obs, need_m: float, t_lo: float, t_hi: float):
     """Time intervals during which each predicted obstacle is within ``need_m`` of each point.
 
-    ``points`` (n, 2); ``obs`` an :class:`toolkit.dynamic.Observation` (constant-velocity
+    ``points`` (n, 2); ``obs`` an :class:`toolkit.avoid.Observation` (constant-velocity
     prediction). Returns ``(t_in, t_out)``, each ``(K, n)``, clipped to ``[t_lo, t_hi]``;
     NaN where there is no conflict in that span.
     """
@@ -592,7 +593,7 @@ def _plan_wheels(plan: Trajectory, tau: np.ndarray):
 # ----------------------------------------------------------------------------- options
 
 
-def rescale_options(plan: Trajectory, obs, t_start: float, ctx) -> list[Option]:
+def rescale_options(plan: Trajectory, obs: Observation, t_start: float, ctx: DecisionContext) -> list[Option]:
     """The rescaling options at a trigger: one per admissible before/after choice of the
     conflict zones (``speed_up`` = pass every zone before the obstacle, ``slow_down`` =
     after it; mixed choices with several zones are labelled by the first zone), solved

@@ -13,9 +13,10 @@ import os
 
 import numpy as np
 
-from .dynamic import AvoidanceRun, contact_distance
-from .plot import _plt, draw_scenario, save_figure
-from .scenario import Scenario
+from ..plot import draw_scenario, save_figure
+from ..scenario import Scenario
+from .monitor import contact_distance
+from .types import AvoidanceRun
 
 __all__ = ["plot_avoidance", "plot_snapshots"]
 
@@ -30,7 +31,7 @@ def plot_avoidance(run: AvoidanceRun, scenario: Scenario, path: str | os.PathLik
     """
     from matplotlib.patches import Circle as CirclePatch
 
-    plt = _plt()
+    import matplotlib.pyplot as plt  # lazy: matplotlib is an extra; the backend is matplotlib's choice
     if axes is None:
         fig = plt.figure(figsize=(13, 5.2))
         gs = fig.add_gridspec(2, 2, width_ratios=[1.0, 1.5])
@@ -109,7 +110,7 @@ def plot_snapshots(run: AvoidanceRun, scenario: Scenario, times=None, path: str 
     around the closest approach (None: whole map)."""
     from matplotlib.patches import Circle as CirclePatch
 
-    plt = _plt()
+    import matplotlib.pyplot as plt  # lazy: matplotlib is an extra; the backend is matplotlib's choice
     s = run.summary
     N = scenario.safety_distance_m
     t_c = s.get("min_distance_t_s") or run.profile.duration_s / 2

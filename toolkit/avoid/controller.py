@@ -1,0 +1,364 @@
+"""The online avoidance controller: one call per sample time, measured pose and observed
+obstacles in, wheel speeds out.
+
+:class:`AvoidanceController` holds the plan (the nominal plan at first) and, at each
+:meth:`~AvoidanceController.step`:
+
+1. estimates each observed obstacle's position and velocity
+   (:class:`toolkit.avoid.estimate.ObstacleTracker`, an alpha-beta filter per id that
+   tolerates noise and missed samples; the scenario's own moving obstacles are never used);
+2. computes the wheel command for ``[t_k, t_k+1)`` that follows the current plan (the
+   one-sample deadbeat arc, through the jerk-limited wheel filter or the speed and
+   acceleration clip, :mod:`toolkit.avoid.filter`);
+3. runs the monitor (Eqs 5-6, :mod:`toolkit.avoid.monitor`) on the plan from ``t_k+1`` and,
+   on a trigger, takes a decision (:func:`toolkit.avoid.decision.decide`) that applies from
+   ``t_k+1``: the command over ``[t_k, t_k+1)`` is already fixed, so a decision only has to
+   finish within the sample time.
+
+Decisions are bounded by iteration caps (IPOPT at most 45 iterations per start, no new start
+after 70; the rescaling QP's ADMM caps), deterministic so that runs repeat exactly; a solve
+that ends without an answer leaves the current plan in force and the next sample continues
+(the window NLP warm-starts from its last iterate, the evasive manoeuvres are deferred to the
+next sample when the window NLP used many iterations, the return from a refuge is spread
+over samples). ``bench/encounters.py`` measures the decision times.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..kinematics import integrate_arcs
+from ..scenario import Scenario
+from ..timing import validate_robot
+from .decision import choice_reason, decide, why_not
+from .estimate import ObstacleTracker
+from .filter import WheelJerkFilter, jerk_target, parked, rest_reachable, step_command
+from .monitor import predict_clearance
+from .nominal import nominal_trajectory
+from .evade import resume_option
+from .replan import ReplanNLP, replan_option
+from .rescale import RescaleQP
+from .types import (
+    STRATEGIES,
+    AvoidanceSettings,
+    DecisionContext,
+    Observation,
+    Option,
+    RobotState,
+    Trajectory,
+    finite_or_none,
+)
+
+__all__ = ["Command", "AvoidanceController"]
+
+
+@dataclass(frozen=True)
+class Command:
+    """Wheel speeds to hold over ``[t_s, t_s + Ts)`` (m/s); ``done``: at the goal, at rest
+    (the speeds are zero); ``event``: the decision taken at this step (a dict as in the
+    run's ``events``), or None."""
+
+    v_right_mps: float
+    v_left_mps: float
+    done: bool = False
+    event: dict | None = None
+
+
+class AvoidanceController:
+    """Online moving-obstacle avoidance for one run (see the module docstring).
+
+    ``AvoidanceController(scenario, path_m=None, *, strategy="auto", **settings)``: the
+    scenario gives the robot, the safety distance N, the static obstacles and the bounds
+    (its ``moving_obstacles`` are not used); ``path_m`` the path to drive (or ``nominal=``
+    a precomputed :func:`toolkit.avoid.nominal.nominal_trajectory` result); ``settings`` the
+    fields of :class:`~toolkit.avoid.types.AvoidanceSettings` (or ``settings=`` one).
+    The robot starts from rest at the path's start, facing along it.
+    """
+
+    def __init__(self, scenario: Scenario, path_m=None, *, strategy: str = "auto", nominal=None,
+                 settings: AvoidanceSettings | None = None, **overrides):
+        if strategy not in STRATEGIES:
+            raise InputError(f"strategy must be one of {', '.join(STRATEGIES)}, got {strategy!r}")
+        self.settings = st = AvoidanceSettings.from_keywords(settings, **overrides)
+        self.scenario = scenario
+        self.strategy = strategy
+        self.robot = robot = validate_robot(scenario.robot)
+        if nominal is None:
+            if path_m is None:
+                raise InputError("path_m: give a path (or nominal=)")
+            nominal = nominal_trajectory(path_m, scenario, st.cruise_fraction)
+        self.nominal = nominal
+        self.safety_m = float(scenario.safety_distance_m)
+        self.ctx = DecisionContext(scenario=scenario, robot=robot, safety_m=self.safety_m, margin_m=float(st.margin_m),
+                                   horizon_s=float(st.horizon_s), window_s=st.rescale_window_s,
+                                   rescale_direction=st.rescale_direction, evade=bool(st.evade),
+                                   evade_inline_iterations=int(st.evade_inline_iterations),
+                                   jerk_limited=bool(st.jerk_limited), best_effort_gain_m=float(st.best_effort_gain_m))
+        # a new plan must keep N over the window and a little beyond, not just the horizon
+        self.ctx.verify_s = max(self.ctx.window_s, self.ctx.horizon_s) + st.verify_extra_s
+        if strategy in ("auto", "rescale", "replan"):
+            self.ctx.qp = RescaleQP(backend=st.qp_backend)
+        self._nlp_obstacles = 0
+        if strategy in ("auto", "replan"):
+            self._size_nlp(max(1, int(st.max_obstacles or 1)))
+        self.tracker = ObstacleTracker(st.tracker_alpha, st.tracker_beta, st.tracker_forget_s)
+        self.jfilter = WheelJerkFilter.for_robot(robot) if st.jerk_limited else None
+        nom = nominal[0]
+        self.plan: Trajectory = nom
+        self.k = 0
+        self.poses: list[np.ndarray] = []
+        self.prev = (0.0, 0.0)
+        self.prev2 = (0.0, 0.0)  # the command before prev (the final row's jerk check)
+        self.acc = (0.0, 0.0)  # wheel accelerations of the jerk filter's state (m/s^2)
+        self.filtered = 0
+        self.max_change = 0.0
+        self.clipped = 0
+        self.events: list[dict] = []
+        self.reasons: list[str] = []
+        self.plans: list[dict] = []
+        self.decision_times_s: list[float] = []
+        self._retry_at = -math.inf
+        self._fails = 0  # consecutive decisions without a feasible option (retries back off)
+        self._next_improve = -math.inf
+        self._improve_fails = 0
+        self._stash = None  # (plan, time, pose index) held before an evasive manoeuvre, to return to
+        self._next_resume = -math.inf
+        self._in_episode = False  # strategy "none" / infeasible: log once per episode
+
+    @property
+    def start_pose(self) -> np.ndarray:
+        """The pose the run starts from: the path's start, facing along it."""
+        nom = self.nominal[0]
+        return np.array([nom.x[0], nom.y[0], nom.theta[0]])
+
+    def _size_nlp(self, n_obstacles: int) -> None:
+        """The window NLP for ``n_obstacles`` (rebuilt, from the per-process cache, when more appear)."""
+        if n_obstacles <= self._nlp_obstacles:
+            return
+        st = self.settings
+        window = self.ctx.window_s if st.nlp_window_s is None else st.nlp_window_s
+        self.ctx.nlp = ReplanNLP(self.robot, n_obstacles=n_obstacles, window_s=window).prepare()
+        self._nlp_obstacles = n_obstacles
+
+    def is_done(self, t_s: float, pose) -> bool:
+        """At the goal and slow enough to stop within one step (or long after the plan's
+        arrival and able to stop): the run ends at ``t_s`` at rest."""
+        plan = self.plan
+        if t_s < plan.t_end - 1e-9:
+            return False
+        gap = float(np.hypot(*(np.asarray(pose)[:2] - [plan.x[-1], plan.y[-1]])))
+        slow = rest_reachable(self.prev, self.prev2, self.robot, self.jfilter is not None)
+        return bool((gap < self.settings.goal_tol_m and slow) or (t_s > plan.t_end + self.settings.settle_timeout_s and slow))
+
+    def step(self, t_s: float, pose, observations=()) -> Command:
+        """The command for ``[t_s, t_s + Ts)`` from the measured ``pose`` ``(x_m, y_m,
+        theta_rad)`` and the obstacles observed at ``t_s`` (dicts ``{"id", "t_s", "x_m",
+        "y_m", "radius_m"}``; no velocities, no future)."""
+        obs = self.tracker.update(float(t_s), observations)
+        return self.step_estimated(t_s, pose, obs)
+
+    def step_estimated(self, t_s: float, pose, obs: Observation | None) -> Command:
+        """:meth:`step` with the obstacle estimate given (positions, velocities, radii at
+        ``t_s``; None or empty: no moving obstacle known)."""
+        t = float(t_s)
+        pose = np.asarray(pose, dtype=float).copy()
+        if self.is_done(t, pose):
+            return Command(0.0, 0.0, True, None)
+        self.poses.append(pose.copy())
+        n_ev = len(self.events)
+        K = 0 if obs is None else len(obs.positions)
+        robot, st, N = self.robot, self.settings, self.safety_m
+        Ts = robot.sample_time_s
+        if self.k == 0 and K:
+            self._log_start_inside(pose, obs)
+        vr, vl = self._command(t, pose)
+        nxt = integrate_arcs(pose, [vr], [vl], Ts, robot.wheel_base_m)[1]
+        # monitor (Eqs 5-6) on the plan from t_k+1, with the observation at t_k
+        if K:
+            if self.strategy in ("auto", "replan"):
+                self._size_nlp(K)
+            self._monitor(t, obs, nxt, (vr, vl))
+        self.prev2, self.prev = self.prev, (vr, vl)
+        self.k += 1
+        event = self.events[-1] if len(self.events) > n_ev else None
+        return Command(float(vr), float(vl), False, event)
+
+    # ------------------------------------------------------------------ the command
+
+    def _command(self, t: float, pose: np.ndarray) -> tuple[float, float]:
+        """The wheel command for ``[t, t + Ts)`` that follows the current plan."""
+        robot, plan = self.robot, self.plan
+        Ts = robot.sample_time_s
+        ref = plan.sample(t + Ts)[0, :3]
+        ref_now = plan.sample(t)[0, :3]
+        if (math.isinf(plan.t_end) and t + Ts > plan.t_last
+                and parked(pose, ref, self.settings.park_tol_m, self.settings.park_tol_rad)):
+            # holding at a refuge: stay put (a deadbeat pose correction at rest would have to
+            # turn on the spot to fix a lateral error of millimetres, and cycles)
+            ref = ref_now = pose.copy()
+        if self.jfilter is None:
+            vr, vl, was_clipped = step_command(pose, ref, self.prev, robot)
+            self.clipped += was_clipped
+            return vr, vl
+        target = jerk_target(pose, ref_now, ref, robot, self.settings.jerk_feedback_gain)
+        (vr, vl), self.acc = self.jfilter.step(self.prev, self.acc, target)
+        change = max(abs(vr - target[0]), abs(vl - target[1]))
+        self.filtered += change > 1e-9
+        self.max_change = max(self.max_change, change)
+        return vr, vl
+
+    # ------------------------------------------------------------------ monitor and decisions
+
+    def _log_start_inside(self, pose: np.ndarray, obs: Observation) -> None:
+        N = self.safety_m
+        d0 = np.hypot(*(obs.positions - pose[:2]).T)
+        for i in np.nonzero(d0 < N)[0]:
+            msg = (f"obstacle {int(i)} starts inside the safety distance: {d0[i]:.3f} m < N = {N:.3f} m "
+                   f"(breach of {N - d0[i]:.3f} m at t = 0)")
+            self.reasons.append(msg)
+            self.events.append({"t_s": 0.0, "obstacle": int(i), "predicted_min_distance_m": round(float(d0[i]), 6),
+                                "action": "none", "solve_time_s": 0.0, "reason": msg, "time_loss_s": 0.0})
+
+    def _state(self, nxt, wheels, **extra) -> RobotState:
+        return RobotState(pose=nxt, wheels=wheels, wheels_prev=self.prev, **extra)
+
+    def _monitor(self, t: float, obs: Observation, nxt: np.ndarray, wheels: tuple[float, float]) -> None:
+        st, Ts, N = self.settings, self.robot.sample_time_s, self.safety_m
+        t1 = t + Ts
+        d_pred, t_pred = predict_clearance(self.plan, obs, t1, st.horizon_s)
+        i_min = int(np.argmin(d_pred))
+        trig = bool(d_pred[i_min] < N)
+        if not trig:
+            self._in_episode = False
+        if trig and (self.strategy == "none" or t < self._retry_at - 1e-9):
+            if not self._in_episode:
+                self.events.append({"t_s": round(t, 6), "obstacle": i_min,
+                                    "predicted_min_distance_m": round(float(d_pred[i_min]), 6), "action": "none",
+                                    "solve_time_s": 0.0, "time_loss_s": 0.0,
+                                    "reason": ("strategy none: no avoidance" if self.strategy == "none" else
+                                               "no feasible option at the last decision: keeping the plan"),
+                                    "predicted_at_s": round(float(t_pred[i_min]), 6)})
+                self._in_episode = True
+        elif trig:
+            self._trigger(t, obs, nxt, wheels, d_pred, t_pred, i_min)
+        elif self._stash is not None and math.isinf(self.plan.t_end) and t >= self._next_resume - 1e-9:
+            self._resume(t, obs, nxt, wheels, d_pred, t_pred, i_min)
+        elif (st.improve and self.strategy in ("auto", "replan") and self.plan.kind != "nominal"
+              and self._improve_fails < st.improve_max_fails and not math.isinf(self.plan.t_end)
+              and self.plan.t_end - self.nominal[0].t_end > st.improve_min_loss_s and t >= self._next_improve - 1e-9):
+            self._improve(t, obs, nxt, wheels, d_pred, t_pred, i_min)
+
+    def _trigger(self, t, obs, nxt, wheels, d_pred, t_pred, i_min) -> None:
+        """A predicted breach of N: decide (see :func:`toolkit.avoid.decision.decide`)."""
+        st, Ts, N, ctx = self.settings, self.robot.sample_time_s, self.safety_m, self.ctx
+        t1 = t + Ts
+        t_dec = time.perf_counter()
+        history = np.array(self.poses[-st.history_samples:])[:, :2]
+        chosen, options = decide(self.strategy, self.plan, obs, t1, self._state(nxt, wheels, history=history), ctx,
+                                 current_min_m=float(d_pred[i_min]))
+        solve = time.perf_counter() - t_dec
+        self.decision_times_s.append(solve)
+        ev = {"t_s": round(t, 6), "obstacle": i_min, "predicted_min_distance_m": round(float(d_pred[i_min]), 6),
+              "predicted_at_s": round(float(t_pred[i_min]), 6), "solve_time_s": solve,
+              "options": [o.to_dict() for o in options]}
+        if chosen is not None:
+            mode = chosen.detail.get("mode")
+            if mode == "evade" and self._stash is None:
+                # the plan to return to once the obstacle has passed, and where it was left
+                self._stash = (self.plan, t1, len(self.poses))
+                self._next_resume = t + st.retry_s
+            self.plan = chosen.plan
+            ev.update(action=chosen.action, time_loss_s=finite_or_none(chosen.time_loss_s),
+                      new_predicted_min_distance_m=finite_or_none(chosen.predicted_min_distance_m))
+            if mode in ("evade", "resume"):
+                ev["mode"] = mode
+            self.plans.append(plan_record(t1, self.plan, chosen.action))
+            if chosen.feasible:
+                self._fails = 0
+                ev["reason"] = choice_reason(self.strategy, chosen, options)
+                self._in_episode = False
+            else:  # best effort: keep deciding, as after a trigger with no option at all
+                why = "; ".join(why_not(options))
+                ev["best_effort"] = True
+                ev["reason"] = (f"no option keeps N = {N:.3f} m ({why}); best effort: {chosen.action}"
+                                f"{' (' + mode + ')' if mode else ''} predicted at "
+                                f"{chosen.predicted_min_distance_m:.3f} m against {d_pred[i_min]:.3f} m for "
+                                f"the plan: the safety distance will be breached by "
+                                f"{N - chosen.predicted_min_distance_m:.3f} m")
+                self._in_episode = True
+            if not math.isinf(self.plan.t_end):
+                self._stash = None
+        else:
+            why = "; ".join(why_not(options)) or "no option evaluated"
+            ev.update(action="none", time_loss_s=0.0,
+                      reason=(f"no option keeps N = {N:.3f} m ({why}); keeping the plan: the safety "
+                              f"distance will be breached (predicted {d_pred[i_min]:.3f} m, "
+                              f"{N - d_pred[i_min]:.3f} m short)"
+                              + ("; evasive manoeuvres are tried at the next sample" if ctx.pending_evade else "")))
+            self._in_episode = True
+        if chosen is None or not chosen.feasible:
+            # decide again later, backing off (at the next sample if evasive manoeuvres wait)
+            self._fails += 1
+            self._retry_at = t + (Ts if ctx.pending_evade else
+                                  min(st.retry_s * 2 ** max(self._fails - 2, 0), st.retry_backoff_max * st.retry_s))
+        self.events.append(ev)
+
+    def _resume(self, t, obs, nxt, wheels, d_pred, t_pred, i_min) -> None:
+        """Holding at (or heading for) a refuge: return to the path once that keeps N."""
+        Ts = self.robot.sample_time_s
+        t1 = t + Ts
+        self._next_resume = t + Ts
+        stash = self._stash
+        t_dec = time.perf_counter()
+        retrace = np.array(self.poses[stash[2]:] + [nxt])
+        opt = resume_option(stash[0], stash[1], obs, t1, self._state(nxt, wheels, retrace=retrace), self.ctx)
+        solve = time.perf_counter() - t_dec
+        self.decision_times_s.append(solve)
+        if opt.feasible:
+            self.plan = opt.plan
+            self._stash = None
+            self.events.append(replan_event(
+                t, i_min, d_pred, t_pred, solve, opt, "resume",
+                f"return to the path: the obstacle has passed the refuge; {opt.time_loss_s:.2f} s behind the "
+                f"plan held before the evasive manoeuvre (predicted min distance "
+                f"{opt.predicted_min_distance_m:.3f} m)", mode="resume"))
+            self.plans.append(plan_record(t1, self.plan))
+
+    def _improve(self, t, obs, nxt, wheels, d_pred, t_pred, i_min) -> None:
+        """The plan keeps N but is late: try to re-optimise the remaining delay away."""
+        st, Ts = self.settings, self.robot.sample_time_s
+        t1 = t + Ts
+        self._next_improve = t + st.improve_every_s
+        self._improve_fails += 1
+        t_dec = time.perf_counter()
+        opt = replan_option(self.plan, obs, t1, self._state(nxt, wheels), self.ctx)
+        solve = time.perf_counter() - t_dec
+        self.decision_times_s.append(solve)
+        if opt.feasible and opt.time_loss_s < -st.improve_gain_s:
+            self._improve_fails = 0
+            late = self.plan.t_end - self.nominal[0].t_end
+            self.plan = opt.plan
+            self.events.append(replan_event(
+                t, i_min, d_pred, t_pred, solve, opt, "improve",
+                f"improvement: the plan kept N but arrived {late:.2f} s after the nominal; the re-optimised "
+                f"window gains {-opt.time_loss_s:.2f} s (predicted min distance "
+                f"{opt.predicted_min_distance_m:.3f} m)"))
+            self.plans.append(plan_record(t1, self.plan))
+
+
+def replan_event(t, i_min, d_pred, t_pred, solve, opt: Option, trigger: str, reason: str, **extra) -> dict:
+    """The event of a re-optimisation adopted outside a trigger (``improve``, ``resume``)."""
+    return {"t_s": round(t, 6), "obstacle": i_min, "predicted_min_distance_m": round(float(d_pred[i_min]), 6),
+            "predicted_at_s": round(float(t_pred[i_min]), 6), "solve_time_s": solve, "options": [opt.to_dict()],
+            "action": "replan", "trigger": trigger, **extra, "time_loss_s": finite_or_none(opt.time_loss_s),
+            "new_predicted_min_distance_m": finite_or_none(opt.predicted_min_distance_m), "reason": reason}
+
+
+def plan_record(t1: float, plan: Trajectory, action: str = "replan") -> dict:
+    """An adopted plan from ``t1`` on, for figures."""
+    return {"t_s": t1, "action": action, "kind": plan.kind,
+            "polyline": plan.polyline()[int(round((t1 - plan.t0) / plan.h)):]}

@@ -1,0 +1,87 @@
+"""The avoidance decision at a trigger: evaluate the options of a strategy (re-timing,
+re-optimisation, evasive manoeuvres) and choose one."""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from .evade import evade_options
+from .replan import replan_option
+from .rescale import rescale_options
+from .types import ACTIONS, DecisionContext, Observation, Option, RobotState, Trajectory
+
+__all__ = ["decide", "loss_key", "why_not", "choice_reason"]
+
+
+def decide(strategy: str, plan: Trajectory, obs: Observation, t_start: float, state: RobotState,
+           ctx: DecisionContext, current_min_m: float = -math.inf) -> tuple[Option | None, list[Option]]:
+    """Evaluate the options of ``strategy`` for a plan predicted to breach ``N``.
+
+    ``t_start`` is the time from which a new plan applies (the next sample), ``state``
+    the robot's state there (``pose`` (3,), ``wheels`` the last wheel command, ``history``
+    the positions driven so far), ``current_min_m`` the current plan's predicted closest
+    approach. With ``auto`` and ``replan``, when neither re-timing nor the window NLP keeps
+    N, evasive manoeuvres are tried (:func:`toolkit.avoid.evade.evade_options`).
+    Returns ``(chosen, options)``: the feasible option with the smallest time loss; if none
+    is feasible, the usable option predicted closest to N if it beats the current plan by
+    ``ctx.best_effort_gain_m`` (a best effort: ``chosen.feasible`` is False); else None. ``options``: every
+    option evaluated.
+    """
+    options: list[Option] = []
+    retimed: list[Option] = []
+    if strategy in ("auto", "rescale", "replan"):
+        retimed = rescale_options(plan, obs, t_start, ctx)
+        if strategy != "replan":
+            options.extend(retimed)
+    if strategy in ("auto", "replan"):
+        # a feasible re-timed plan is a feasible start for the NLP (with strategy replan it
+        # is only that: the plan adopted is the NLP's)
+        hints = [o.plan for o in retimed if o.feasible]
+        if ctx.evade and ctx.pending_evade:
+            # the window NLP failed at the last sample: evasive manoeuvres now
+            ctx.pending_evade = False
+            options.extend(evade_options(plan, obs, t_start, state, ctx))
+        else:
+            options.append(replan_option(plan, obs, t_start, replace(state, hints=tuple(hints)), ctx))
+            if ctx.evade and not any(o.feasible for o in options):
+                used = sum(st["iterations"] for st in options[-1].detail.get("starts") or ())
+                if used <= ctx.evade_inline_iterations:
+                    options.extend(evade_options(plan, obs, t_start, state, ctx))
+                else:  # keep the decision within the sample time: evade at the next one
+                    ctx.pending_evade = True
+    feasible = [o for o in options if o.feasible]
+    if feasible:
+        return min(feasible, key=lambda o: (loss_key(o), ACTIONS.index(o.action))), options
+    usable = [o for o in options if o.usable and o.plan is not None]
+    if usable:
+        best = max(usable, key=lambda o: o.predicted_min_distance_m)
+        if best.predicted_min_distance_m > current_min_m + ctx.best_effort_gain_m:
+            return best, options
+    return None, options
+
+
+def loss_key(o: Option) -> float:
+    # both plans hold at a refuge (infinite arrival): no time is lost between them
+    return 0.0 if math.isnan(o.time_loss_s) else round(o.time_loss_s, 9)
+
+
+def why_not(options: list[Option]) -> list[str]:
+    """One line per distinct reason an option is infeasible (repeats counted)."""
+    seen: dict = {}
+    for o in options:
+        if not o.feasible:
+            key = f"{o.action}: {o.reason}"
+            seen[key] = seen.get(key, 0) + 1
+    return [k + (f" (x{n})" if n > 1 else "") for k, n in seen.items()]
+
+
+def choice_reason(strategy: str, chosen: Option, options: list[Option]) -> str:
+    feas = [o for o in options if o.feasible]
+    parts = [f"{o.action} loses {o.time_loss_s:+.2f} s" if math.isfinite(o.time_loss_s) else
+             f"{o.action} ({o.detail.get('mode', '')}) holds at a refuge until the path is clear" for o in feas]
+    infeas = [f"infeasible {w}" for w in why_not(options)]
+    head = (f"{chosen.action}: smallest time loss among the feasible options" if len(feas) > 1 else
+            f"{chosen.action}: the only feasible option" if strategy == "auto" else
+            f"{chosen.action} (strategy {strategy})")
+    extra = ", ".join(parts + infeas)
+    return f"{head} ({extra}); predicted min distance {chosen.predicted_min_distance_m:.3f} m"
