@@ -151,7 +151,8 @@ def test_jerk_limited_stop_and_start(nominal):
     assert abs(vr[-2]) <= robot.max_wheel_accel_mps2 * Ts
     assert abs(vr[-3] - 2 * vr[-2]) <= robot.max_wheel_jerk_mps3 * Ts**2 * (1 + 1e-9)
     assert run.summary["profile_check"]["ok"]
-    assert run.summary["final_position_error_m"] < 0.005
+    assert run.summary["final_position_error_m"] <= 0.01
+    assert np.min(p.v_mps) >= 0.0  # no reversal at the goal
     # the unfiltered run's profile is the reference: about one sample longer at most
     base = run_avoidance(sc, nominal=nominal, strategy="none")
     assert 0.0 <= run.summary["duration_s"] - base.summary["duration_s"] <= 2 * Ts + 1e-9

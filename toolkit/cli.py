@@ -197,6 +197,7 @@ def _nominal_path(args, scen, command: str):
 
 
 def cmd_avoid(args) -> int:
+    from .avoid.replay import read_observations_csv
     from .avoid.simulator import run_avoidance
     from .export import write_json_atomic
     from .profile import write_profile_csv
@@ -204,10 +205,12 @@ def cmd_avoid(args) -> int:
     scen = _load(args.scenario)
     if not 0 < args.cruise <= 1:
         raise UsageError(f"path-toolkit avoid: --cruise: must be in (0, 1], got {args.cruise}")
+    observations = read_observations_csv(args.observations) if args.observations else None
     path = _nominal_path(args, scen, "avoid")
     if path is None:
         return 1
-    run = run_avoidance(scen, path, strategy=args.strategy, cruise_fraction=args.cruise, evade=not args.no_evade)
+    run = run_avoidance(scen, path, strategy=args.strategy, cruise_fraction=args.cruise, evade=not args.no_evade,
+                        observations=observations)
     s = run.summary
     if args.csv:
         write_profile_csv(run.profile, args.csv)
@@ -217,23 +220,46 @@ def cmd_avoid(args) -> int:
         from .avoid.plot import plot_avoidance
 
         plot_avoidance(run, scen, path=args.plot)
-    actions = [e["action"] + (f" ({e['mode']})" if e.get("mode") else "") + (" (best effort)" if e.get("best_effort") else "")
-               for e in s["events"]]
-    print(f"{scen.name}: strategy {s['strategy']}: {len(scen.moving_obstacles)} moving obstacle(s), "
-          f"{len(actions)} trigger(s) {actions if actions else ''}, min distance {s['min_distance_m']:.3f} m "
-          f"(N = {scen.safety_distance_m:g} m), safety {'kept' if s['safety_kept'] else 'BREACHED'}, "
-          f"duration {s['duration_s']:.2f} s vs nominal {s['nominal_duration_s']:.2f} s")
-    problems = []
-    if not s["safety_kept"]:
-        breach = s.get("breach_m")
-        problems.append("the safety distance was breached" + (f" by {breach:.3f} m" if breach else "")
-                        + (": " + "; ".join(s.get("reasons", [])) if s.get("reasons") else ""))
-    if not run.check.ok:
-        problems.append("the executed profile breaks the wheel limits: " + "; ".join(run.check.reasons))
+    if args.animate:
+        from .avoid.animate import write_animation
+
+        write_animation(run, scen, args.animate)
+    print(avoid_line(scen, s, n_obstacles=len(run.obstacle_tracks)))
+    problems = avoid_problems(s, run.check)
     if problems:
         print("path-toolkit avoid: " + " ".join(problems), file=sys.stderr)
         return 1
     return 0
+
+
+def avoid_line(scen, s: dict, n_obstacles: int) -> str:
+    """One line on an avoidance run (no moving obstacle: no distance to report)."""
+    actions = [e["action"] + (f" ({e['mode']})" if e.get("mode") else "") + (" (best effort)" if e.get("best_effort") else "")
+               for e in s["events"]]
+    dist = ("no moving obstacle" if s["min_distance_m"] is None else
+            f"min distance {s['min_distance_m']:.3f} m (N = {scen.safety_distance_m:g} m), safety "
+            f"{'kept' if s['safety_kept'] else 'BREACHED'}")
+    static = ("n/a" if s["min_static_clearance_m"] is None else f"{s['min_static_clearance_m']:.4f} m")
+    return (f"{scen.name}: strategy {s['strategy']}: {n_obstacles} moving obstacle(s), "
+            f"{len(actions)} trigger(s) {actions if actions else ''}, {dist}, static clearance {static} "
+            f"({'kept' if s['static_clearance_kept'] else 'ENTERED'}), "
+            f"duration {s['duration_s']:.2f} s vs nominal {s['nominal_duration_s']:.2f} s")
+
+
+def avoid_problems(s: dict, check) -> list[str]:
+    """Why an avoidance run is exit 1 (empty: it is not)."""
+    problems = []
+    if not s["safety_kept"]:
+        breach = s.get("breach_m")
+        problems.append("the safety distance was breached or the robot touched an obstacle"
+                        + (f" (N short by {breach:.3f} m)" if breach else "")
+                        + (": " + "; ".join(s.get("reasons", [])) if s.get("reasons") else ""))
+    if not s["static_clearance_kept"]:
+        problems.append("the executed motion enters a static obstacle's clearance or leaves the bounds "
+                        f"(min static clearance {s['min_static_clearance_m']} m)")
+    if not check.ok:
+        problems.append("the executed profile breaks the wheel limits: " + "; ".join(check.reasons))
+    return problems
 
 
 def cmd_study(args) -> int:
@@ -312,6 +338,11 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--csv", metavar="FILE", help="the executed run (wheel-profile CSV)")
     q.add_argument("--out", metavar="FILE", help="JSON summary with the event log")
     q.add_argument("--plot", metavar="FILE", help="PNG: paths, distance to the obstacles, wheel velocities")
+    q.add_argument("--observations", metavar="FILE.csv",
+                   help="replay recorded obstacle observations (columns t_s,id,x_m,y_m,radius_m); the "
+                        "scenario's moving obstacles are then ignored")
+    q.add_argument("--animate", metavar="FILE",
+                   help="animation of the run: .gif, .mp4 (needs ffmpeg) or .html (self-contained player)")
     q.set_defaults(func=cmd_avoid)
 
     q = sub.add_parser("study", help="batch comparison, one CSV row per run")

@@ -32,12 +32,13 @@ import numpy as np
 
 from ..errors import InputError
 from ..kinematics import integrate_arcs
+from ..motion import arcs_from_commands, certify_motion
 from ..scenario import Scenario
 from ..timing import validate_robot
 from .decision import choice_reason, decide, why_not
 from .estimate import ObstacleTracker
-from .filter import WheelJerkFilter, jerk_target, parked, rest_reachable, step_command
-from .monitor import predict_clearance
+from .filter import WheelJerkFilter, deadbeat_command, jerk_target, parked, rest_reachable, step_command
+from .monitor import predict_clearance, robot_radius
 from .nominal import nominal_trajectory
 from .evade import resume_option
 from .replan import ReplanNLP, replan_option
@@ -90,9 +91,10 @@ class AvoidanceController:
         if nominal is None:
             if path_m is None:
                 raise InputError("path_m: give a path (or nominal=)")
-            nominal = nominal_trajectory(path_m, scenario, st.cruise_fraction)
+            nominal = nominal_trajectory(path_m, scenario, st.cruise_fraction, static_margin_m=st.static_margin_m)
         self.nominal = nominal
         self.safety_m = float(scenario.safety_distance_m)
+        self.robot_radius_m = robot_radius(robot) if st.robot_radius_m is None else float(st.robot_radius_m)
         self.ctx = DecisionContext(scenario=scenario, robot=robot, safety_m=self.safety_m, margin_m=float(st.margin_m),
                                    horizon_s=float(st.horizon_s), window_s=st.rescale_window_s,
                                    rescale_direction=st.rescale_direction, evade=bool(st.evade),
@@ -117,6 +119,7 @@ class AvoidanceController:
         self.filtered = 0
         self.max_change = 0.0
         self.clipped = 0
+        self.guarded = 0  # commands the static guard replaced
         self.events: list[dict] = []
         self.reasons: list[str] = []
         self.plans: list[dict] = []
@@ -150,16 +153,25 @@ class AvoidanceController:
         plan = self.plan
         if t_s < plan.t_end - 1e-9:
             return False
-        gap = float(np.hypot(*(np.asarray(pose)[:2] - [plan.x[-1], plan.y[-1]])))
+        pose = np.asarray(pose, dtype=float)
+        to_goal = np.array([plan.x[-1], plan.y[-1]]) - pose[:2]
+        gap = float(np.hypot(*to_goal))
+        # overshot (the goal behind the robot), but close: the robot does not back up
+        behind = float(to_goal @ [math.cos(pose[2]), math.sin(pose[2])]) <= 0.0 and gap < self.settings.stop_tol_m
         slow = rest_reachable(self.prev, self.prev2, self.robot, self.jfilter is not None)
-        return bool((gap < self.settings.goal_tol_m and slow) or (t_s > plan.t_end + self.settings.settle_timeout_s and slow))
+        return bool(slow and (gap < self.settings.goal_tol_m or behind
+                              or t_s > plan.t_end + self.settings.settle_timeout_s))
 
     def step(self, t_s: float, pose, observations=()) -> Command:
         """The command for ``[t_s, t_s + Ts)`` from the measured ``pose`` ``(x_m, y_m,
         theta_rad)`` and the obstacles observed at ``t_s`` (dicts ``{"id", "t_s", "x_m",
         "y_m", "radius_m"}``; no velocities, no future)."""
-        obs = self.tracker.update(float(t_s), observations)
-        return self.step_estimated(t_s, pose, obs)
+        est = self.tracker.update(float(t_s), observations)
+        # radius-aware: how far each obstacle's contact distance exceeds N
+        contact = self.robot_radius_m + est.radii + self.scenario.clearance_m
+        est = Observation(est.t_s, est.positions, est.velocities, est.radii, est.ids,
+                          np.maximum(contact - self.safety_m, 0.0))
+        return self.step_estimated(t_s, pose, est if len(est.positions) else None)
 
     def step_estimated(self, t_s: float, pose, obs: Observation | None) -> Command:
         """:meth:`step` with the obstacle estimate given (positions, velocities, radii at
@@ -184,6 +196,8 @@ class AvoidanceController:
             self._monitor(t, obs, nxt, (vr, vl))
         self.prev2, self.prev = self.prev, (vr, vl)
         self.k += 1
+        for ev in self.events[n_ev:]:
+            ev["obstacle_id"] = obs.id_of(ev["obstacle"])
         event = self.events[-1] if len(self.events) > n_ev else None
         return Command(float(vr), float(vl), False, event)
 
@@ -200,16 +214,59 @@ class AvoidanceController:
             # holding at a refuge: stay put (a deadbeat pose correction at rest would have to
             # turn on the spot to fix a lateral error of millimetres, and cycles)
             ref = ref_now = pose.copy()
+        # arrived (a plan that ends at the goal): stop, never back up to correct an overshoot
+        stopping = not math.isinf(plan.t_end) and t + Ts >= plan.t_end - 1e-9
+        docking = not math.isinf(plan.t_end) and t + Ts >= plan.t_end - self.settings.dock_s
         if self.jfilter is None:
             vr, vl, was_clipped = step_command(pose, ref, self.prev, robot)
+            if stopping and vr + vl < 0:
+                vr, vl, was_clipped = step_command(pose, pose, self.prev, robot)
             self.clipped += was_clipped
-            return vr, vl
-        target = jerk_target(pose, ref_now, ref, robot, self.settings.jerk_feedback_gain)
-        (vr, vl), self.acc = self.jfilter.step(self.prev, self.acc, target)
-        change = max(abs(vr - target[0]), abs(vl - target[1]))
-        self.filtered += change > 1e-9
-        self.max_change = max(self.max_change, change)
+            candidates = [step_command(pose, p, self.prev, robot)[:2] for p in (ref, pose)]
+            acc = None
+        else:
+            target = jerk_target(pose, ref_now, ref, robot, self.settings.jerk_feedback_gain)
+            if stopping and target[0] + target[1] < 0:
+                target = (0.0, 0.0)
+            goal = (plan.x[-1], plan.y[-1])
+            docked = self.jfilter.dock(self.prev, self.acc, wheel_distances_to(pose, goal, robot.wheel_base_m)) \
+                if docking else None
+            (vr, vl), acc = docked if docked is not None else self.jfilter.step(self.prev, self.acc, target)
+            change = max(abs(vr - target[0]), abs(vl - target[1]))
+            self.filtered += change > 1e-9
+            self.max_change = max(self.max_change, change)
+            candidates = [deadbeat_command(pose, ref, robot), deadbeat_command(ref_now, ref, robot), (0.0, 0.0)]
+        if self.settings.static_guard:
+            (vr, vl), acc = self._guard(pose, (vr, vl), acc, candidates)
+        if self.jfilter is not None:
+            self.acc = acc
         return vr, vl
+
+    def _static_gap(self, pose, vr: float, vl: float) -> float:
+        """Least static clearance and bounds margin (m) of the arc the command drives."""
+        cert = certify_motion(arcs_from_commands(pose, [vr], [vl], self.robot.sample_time_s, self.robot.wheel_base_m),
+                              self.scenario, check_goal=False)
+        return min(cert.min_clearance_m, cert.bounds_margin_m)
+
+    def _guard(self, pose, command, acc, candidates):
+        """``(command, filter acceleration)``: the command, or if its arc would enter a static
+        obstacle's clearance or leave the bounds, the best alternative (through the jerk
+        filter when there is one, so the limits still hold)."""
+        gap = self._static_gap(pose, *command)
+        if gap >= 0.0:
+            return command, acc
+        best = (command, acc, gap)
+        for target in candidates:
+            cand, cand_acc = ((tuple(target), None) if self.jfilter is None
+                              else self.jfilter.step(self.prev, self.acc, target))
+            g = self._static_gap(pose, *cand)
+            if g > best[2]:
+                best = (cand, cand_acc, g)
+            if g >= 0.0:
+                break
+        if best[0] is not command:
+            self.guarded += 1
+        return best[0], best[1]
 
     # ------------------------------------------------------------------ monitor and decisions
 
@@ -348,6 +405,21 @@ class AvoidanceController:
                 f"window gains {-opt.time_loss_s:.2f} s (predicted min distance "
                 f"{opt.predicted_min_distance_m:.3f} m)"))
             self.plans.append(plan_record(t1, self.plan))
+
+
+def wheel_distances_to(pose, goal, wheel_base_m: float) -> tuple[float, float]:
+    """Distances (m) the right and left wheels travel on the arc from ``pose`` (tangent to
+    its heading) through the point ``goal``; negative when the point is behind."""
+    dx, dy = goal[0] - pose[0], goal[1] - pose[1]
+    dist = math.hypot(dx, dy)
+    if dist < 1e-12:
+        return 0.0, 0.0
+    alpha = (math.atan2(dy, dx) - pose[2] + math.pi) % (2 * math.pi) - math.pi
+    if math.cos(alpha) <= 0.0:
+        return -dist, -dist
+    s = dist * (alpha / math.sin(alpha) if abs(alpha) > 1e-9 else 1.0)
+    turn = 2.0 * alpha * 0.5 * wheel_base_m
+    return s + turn, s - turn
 
 
 def replan_event(t, i_min, d_pred, t_pred, solve, opt: Option, trigger: str, reason: str, **extra) -> dict:

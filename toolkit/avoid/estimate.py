@@ -52,7 +52,7 @@ class ObstacleTracker:
     the controller's time as an :class:`~toolkit.avoid.types.Observation` (ids in first-seen
     order)."""
 
-    def __init__(self, alpha: float = 0.6, beta: float = 0.25, forget_s: float = 1.0):
+    def __init__(self, alpha: float = 0.8, beta: float = 0.5, forget_s: float = 1.0):
         self.alpha, self.beta, self.forget_s = float(alpha), float(beta), float(forget_s)
         self.tracks: dict = {}
 

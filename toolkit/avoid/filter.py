@@ -92,6 +92,17 @@ class WheelJerkFilter:
         object.__setattr__(self, "_input", inp)
         object.__setattr__(self, "_output", OutputParameter(2))
         object.__setattr__(self, "_accepted", (Result.Working, Result.Finished))
+        # the stop at the goal: the position interface, to rest after given wheel distances
+        dock = InputParameter(2)
+        dock.synchronization = Synchronization.Time
+        dock.max_velocity = [v_lim] * 2
+        dock.max_acceleration = [a_lim] * 2
+        dock.max_jerk = [j_lim] * 2
+        dock.target_velocity = [0.0] * 2
+        dock.target_acceleration = [0.0] * 2
+        object.__setattr__(self, "_dock_generator", Ruckig(2, self.dt))
+        object.__setattr__(self, "_dock_input", dock)
+        object.__setattr__(self, "_dock_output", OutputParameter(2))
 
     @classmethod
     def for_robot(cls, robot: Robot, safety: float = 1e-9, synchronization: str = "time") -> "WheelJerkFilter":
@@ -148,6 +159,37 @@ class WheelJerkFilter:
             raise SolveError(f"ruckig failed: {exc}") from None
         if res not in self._accepted:
             raise SolveError(f"ruckig failed: {res}")
+        return tuple(float(x) for x in out.new_velocity), tuple(float(x) for x in out.new_acceleration)
+
+    def dock(self, v, a, distances_m):
+        """Wheel speeds and accelerations ``dt`` later on the jerk-limited trajectory that
+        brings each wheel to rest after ``distances_m`` (m) more, or None if that needs a
+        wheel to reverse (its speed would change sign: too fast to stop in the distance, or
+        a negative distance). The limits hold as for :meth:`step`."""
+        v = np.asarray(v, dtype=float).reshape(2)
+        a = np.asarray(a, dtype=float).reshape(2)
+        d = np.asarray(distances_m, dtype=float).reshape(2)
+        if not (np.all(np.isfinite(d)) and self.admissible(v, a)) or np.any(d * np.where(v != 0, np.sign(v), 1.0) < 0):
+            return None
+        _, a_lim, _ = self.limits
+        inp, out = self._dock_input, self._dock_output
+        inp.current_position = [0.0, 0.0]
+        inp.current_velocity = v.tolist()
+        inp.current_acceleration = np.clip(a, -a_lim, a_lim).tolist()
+        inp.target_position = d.tolist()
+        try:
+            res = self._dock_generator.update(inp, out)
+        except Exception:  # an input ruckig refuses: no docking, the caller stops otherwise
+            return None
+        if res not in self._accepted:
+            return None
+        # a wheel that would reverse on the way (sampled finely; the profile has few phases)
+        traj = out.trajectory
+        ts = np.linspace(0.0, traj.duration, 64)
+        vs = np.array([traj.at_time(float(t))[1] for t in ts])
+        sgn = np.sign(d)
+        if np.any(vs * sgn[None, :] < -1e-9):
+            return None
         return tuple(float(x) for x in out.new_velocity), tuple(float(x) for x in out.new_acceleration)
 
 

@@ -55,7 +55,8 @@ def predict_clearance(plan: Trajectory, obs: Observation, t_start: float, horizo
     plan's arrival, the robot at rest at the goal then).
 
     Returns ``(d_min (K,), t_min (K,))``: distance (m) and time of the closest approach,
-    continuous between the fine grid samples (linear relative motion).
+    continuous between the fine grid samples (linear relative motion), less the
+    observation's ``excess_m`` (so that ``d_min < N`` also flags a predicted contact).
     """
     t_stop = max(min(t_start + horizon_s, plan.t_end + SETTLE_S), t_start)
     t, xy = plan.xy_on_grid(t_start, t_stop)
@@ -63,6 +64,8 @@ def predict_clearance(plan: Trajectory, obs: Observation, t_start: float, horizo
         return np.zeros(0), np.zeros(0)
     rel = xy[None] - obs.predict(t)
     d, f = segment_min(rel)
+    if obs.excess_m is not None:
+        d = d - obs.excess_m
     return d, t_start + f * plan.h
 
 

@@ -18,19 +18,22 @@ __all__ = ["nominal_trajectory"]
 
 
 def nominal_trajectory(path_m, scenario: Scenario, cruise_fraction: float = 0.7, *,
-                       smoothed=None) -> tuple[Trajectory, Any, dict]:
+                       smoothed=None, static_margin_m: float = 0.02) -> tuple[Trajectory, Any, dict]:
     """The nominal plan: toppra's time-optimal law along the smoothed, certified path at
     ``cruise_fraction`` of the wheel speed and acceleration limits.
 
     Returns ``(trajectory, nominal_profile, info)``: the fine-grid :class:`Trajectory`, the
     nominal :class:`toolkit.profile.WheelProfile` at the sample time (the profile the robot
     would execute without moving obstacles) and a dict (durations, smoothing figures).
+    ``static_margin_m``: the smoothed path keeps this much more than the static clearance
+    where it can (:func:`toolkit.timing.smooth_path`'s ``clearance_target_m``), room for the
+    tracking of the executed commands.
     """
     robot = validate_robot(scenario.robot)
     f = float(cruise_fraction)
     if not (0.05 <= f <= 1.0):
         raise InputError(f"cruise_fraction must be in [0.05, 1], got {cruise_fraction!r}")
-    sm = smooth_path(path_m, scenario) if smoothed is None else smoothed
+    sm = smooth_path(path_m, scenario, clearance_target_m=static_margin_m) if smoothed is None else smoothed
     cruise = replace(robot, max_wheel_speed_mps=f * robot.max_wheel_speed_mps,
                      max_wheel_accel_mps2=f * robot.max_wheel_accel_mps2)
     law, tinfo = toppra_time_law(sm.curve, cruise)

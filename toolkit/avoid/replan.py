@@ -125,7 +125,7 @@ class ReplanNLP:
             opti.set_value(o["jlim"], 1e3)
             opti.set_value(o["obs"], np.full((2 * K, M + 1 + self.n_tail), 50.0))
             opti.set_value(o["z_step"], 1.0)
-            opti.set_value(o["need2"], 0.25)
+            opti.set_value(o["need2"], np.full(K, 0.25))
             st = np.zeros((3, S))
             st[0], st[1] = -50.0, -50.0
             opti.set_value(o["st"], st)
@@ -170,7 +170,7 @@ class ReplanNLP:
         u_prev = opti.parameter(2)
         NT = self.n_tail
         obs = opti.parameter(2 * K, M + 1 + NT)  # x row 2k, y row 2k+1, at the node times, then the tail
-        need2 = opti.parameter()
+        need2 = opti.parameter(K)  # per obstacle: N (+ margin), or the contact distance if larger
         st = opti.parameter(3, S)  # cx, cy, radius (inflated + margin)
         box = opti.parameter(4)
         plan = opti.parameter(5, P)  # x, y, theta, V_R, V_L samples
@@ -214,7 +214,7 @@ class ReplanNLP:
         for k in range(K):
             dx = X[0, 1:] - obs[2 * k, 1:M + 1]
             dy = X[1, 1:] - obs[2 * k + 1, 1:M + 1]
-            opti.subject_to(dx * dx + dy * dy + slack[k, :] >= need2)
+            opti.subject_to(dx * dx + dy * dy + slack[k, :] >= need2[k])
         # static obstacles: hard, at the nodes (steps of <= 10 cm: a chord between two nodes
         # outside radius + 1 cm cannot cut radius + clearance; the window is certified after)
         for s_ in range(S):
@@ -244,7 +244,7 @@ class ReplanNLP:
             for k in range(K):
                 dx = pj[0] - obs[2 * k, M + j]
                 dy = pj[1] - obs[2 * k + 1, M + j]
-                opti.subject_to(dx * dx + dy * dy + slack_t[k, j - 1] >= need2)
+                opti.subject_to(dx * dx + dy * dy + slack_t[k, j - 1] >= need2[k])
         dU = U[:, 1:] - U[:, :-1]
         smooth = ca.sumsqr(dU) / (r.max_wheel_accel_mps2 * Ts) ** 2
         pull = ca.sumsqr(X[:2, :] - ref)
@@ -312,7 +312,10 @@ class ReplanNLP:
         opti.set_value(o["u_prev2"], np.asarray(u_prev if u_prev2 is None else u_prev2, dtype=float))
         opti.set_value(o["jlim"], self.jerk_step if jerk_limited else 1e3)
         opti.set_value(o["obs"], obs_par)
-        opti.set_value(o["need2"], need_m**2)
+        need_k = np.full(K, float(need_m))
+        if obs.excess_m is not None:
+            need_k[:len(obs.excess_m)] += np.asarray(obs.excess_m, dtype=float)
+        opti.set_value(o["need2"], need_k**2)
         opti.set_value(o["box"], np.array([b[0] + 1e-3, b[1] - 1e-3, b[2] + 1e-3, b[3] - 1e-3]))
         opti.set_value(o["w_ref"], 1e-3)
         opti.set_value(o["fwd_lo"], -2.0 * self.robot.max_wheel_speed_mps if reverse else 0.0)
@@ -350,10 +353,10 @@ class ReplanNLP:
             opti.set_initial(o["X"], X_g)
             opti.set_initial(o["U"], U_g)
             opti.set_initial(o["z"], z_g)
-            opti.set_initial(o["slack"], np.maximum(need_m**2 - d2, 0.0) + 1e-4)
+            opti.set_initial(o["slack"], np.maximum(need_k[:, None]**2 - d2, 0.0) + 1e-4)
             tail = base.sample(tau_a + dz * (z_g + (Ts / dz) * np.arange(1, NT + 1)))[:, :2]
             d2t = np.sum((tail[None] - pred[:, M + 1:]) ** 2, axis=2)
-            opti.set_initial(o["slack_t"], np.maximum(need_m**2 - d2t, 0.0) + 1e-4)
+            opti.set_initial(o["slack_t"], np.maximum(need_k[:, None]**2 - d2t, 0.0) + 1e-4)
             opti.set_initial(opti.lam_g, o["lam0"])
             try:
                 opti.solve_limited()

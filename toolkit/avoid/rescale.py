@@ -81,7 +81,8 @@ def conflict_intervals(points: np.ndarray, obs, need_m: float, t_lo: float, t_hi
     v = obs.velocities[:, None, :]
     a = np.sum(v * v, axis=-1)  # (K, 1)
     b = -2.0 * np.sum(r0 * v, axis=-1)
-    c = np.sum(r0 * r0, axis=-1) - need_m**2
+    need = need_m + (0.0 if obs.excess_m is None else np.asarray(obs.excess_m)[:, None])
+    c = np.sum(r0 * r0, axis=-1) - need**2
     a_b = np.broadcast_to(a, b.shape)
     static = a_b < 1e-12
     disc = b * b - 4.0 * a_b * c

@@ -15,18 +15,89 @@ import time
 
 import numpy as np
 
+from dataclasses import dataclass
+
+from ..errors import InputError
 from ..kinematics import integrate_arcs
+from ..motion import GOAL_TOL_M, arcs_from_commands, certify_motion
 from ..profile import WheelProfile, check_profile
-from ..scenario import Scenario
+from ..scenario import MovingObstacle, Scenario
+from .clearance import min_distance_continuous
 from .controller import AvoidanceController
-from .monitor import observe, robot_radius
+from .estimate import parse_observation
 from .types import ACTIONS, AvoidanceRun, AvoidanceSettings, finite_or_none
 
-__all__ = ["run_avoidance", "fine_executed"]
+__all__ = ["run_avoidance", "fine_executed", "Sensing", "Sensor", "replay_obstacles"]
+
+
+@dataclass(frozen=True)
+class Sensing:
+    """How the simulated robot observes the moving obstacles: Gaussian noise of ``noise_m``
+    (m, per coordinate) on each centre, ``latency_samples`` samples of delay (the observation
+    given at ``t_k`` was taken at ``t_k-latency``, and says so), and each observation lost
+    with probability ``dropout``; ``seed`` seeds the noise and the losses."""
+
+    noise_m: float = 0.0
+    latency_samples: int = 0
+    dropout: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self):
+        if not (math.isfinite(self.noise_m) and self.noise_m >= 0):
+            raise InputError(f"noise_m must be >= 0, got {self.noise_m!r}")
+        if int(self.latency_samples) != self.latency_samples or self.latency_samples < 0:
+            raise InputError(f"latency_samples must be an integer >= 0, got {self.latency_samples!r}")
+        if not 0.0 <= self.dropout < 1.0:
+            raise InputError(f"dropout must be in [0, 1), got {self.dropout!r}")
+
+    def to_dict(self) -> dict:
+        return {"noise_m": self.noise_m, "latency_samples": int(self.latency_samples), "dropout": self.dropout,
+                "seed": self.seed}
+
+
+class Sensor:
+    """Observations of ``obstacles`` (ids 0..K-1) at sample ``k`` with :class:`Sensing`'s
+    imperfections, reproducible for a seed (one noise draw per sample and obstacle)."""
+
+    def __init__(self, obstacles, sensing: Sensing, Ts: float):
+        self.obstacles, self.sensing, self.Ts = tuple(obstacles), sensing, float(Ts)
+        self.rng = np.random.default_rng(sensing.seed)
+        self.taken: list[list[dict]] = []
+
+    def observe(self, k: int) -> list[dict]:
+        s = self.sensing
+        t = k * self.Ts
+        noise = self.rng.normal(0.0, 1.0, (len(self.obstacles), 2)) * s.noise_m
+        lost = self.rng.uniform(size=len(self.obstacles)) < s.dropout
+        self.taken.append([{"id": i, "t_s": t, "x_m": float(xy[0] + e[0]), "y_m": float(xy[1] + e[1]),
+                            "radius_m": float(m.radius_m)}
+                           for i, (m, e, gone) in enumerate(zip(self.obstacles, noise, lost))
+                           if not gone for xy in [np.asarray(m.position(t), dtype=float)]])
+        j = k - int(s.latency_samples)
+        return self.taken[j] if j >= 0 else []
+
+
+def replay_obstacles(recorded) -> tuple[tuple[MovingObstacle, ...], np.ndarray]:
+    """The obstacles of recorded observations, as timed tracks through their observed centres,
+    and the span ``(K, 2)`` (s) each was observed over (it exists only then)."""
+    by_id: dict = {}
+    for o in recorded:
+        oid, t, xy, r = parse_observation(o)
+        by_id.setdefault(oid, []).append((t, float(xy[0]), float(xy[1]), r))
+    obstacles, spans = [], []
+    for rows in by_id.values():
+        rows.sort()
+        track = tuple((t, x, y) for t, x, y, _ in rows)
+        if len(track) == 1:
+            track = track + ((track[0][0] + 1e-6, track[0][1], track[0][2]),)
+        obstacles.append(MovingObstacle(radius_m=max(r for *_, r in rows), track=track))
+        spans.append((rows[0][0], rows[-1][0]))
+    return tuple(obstacles), np.array(spans, dtype=float).reshape(-1, 2)
 
 
 def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", nominal=None,
-                  settings: AvoidanceSettings | None = None, **overrides) -> AvoidanceRun:
+                  settings: AvoidanceSettings | None = None, sensing: Sensing | None = None,
+                  observations=None, **overrides) -> AvoidanceRun:
     """Drive ``path_m`` through ``scenario``'s moving obstacles with ``strategy``.
 
     Parameters
@@ -86,7 +157,13 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", no
     ``profile_check``, ``solve_time_s`` statistics, ``goal_reached`` and the settings.
     """
     t_wall = time.perf_counter()
-    obstacles = tuple(scenario.moving_obstacles)
+    sensing = Sensing() if sensing is None else sensing
+    if observations is not None:
+        recorded = sorted(observations, key=lambda o: float(o["t_s"]))
+        obstacles, spans = replay_obstacles(recorded)
+    else:
+        recorded = None
+        obstacles, spans = tuple(scenario.moving_obstacles), None
     K = len(obstacles)
     st = AvoidanceSettings.from_keywords(settings, **overrides)
     if st.max_obstacles is None:
@@ -97,15 +174,17 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", no
     D = robot.wheel_base_m
     nom, nom_profile, nom_info = ctrl.nominal
     N = ctrl.safety_m
-    r_robot = robot_radius(robot) if st.robot_radius_m is None else float(st.robot_radius_m)
+    r_robot = ctrl.robot_radius_m
     contact_d = np.array([r_robot + m.radius_m + scenario.clearance_m for m in obstacles])
     t_limit = 3.0 * nom.t_end + 60.0 if st.max_duration_s is None else float(st.max_duration_s)
+    sensor = None if recorded is not None else Sensor(obstacles, sensing, Ts)
     pose = ctrl.start_pose
     poses = [pose.copy()]
     vr_cmd: list[float] = []
     vl_cmd: list[float] = []
     reasons = ctrl.reasons
     k = 0
+    fed = 0
     timed_out = False
     while True:
         t = k * Ts
@@ -113,8 +192,14 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", no
             timed_out = True
             reasons.append(f"run stopped at t = {t:.1f} s (max_duration_s) before reaching the goal")
             break
-        obs = observe(obstacles, t, Ts if k > 0 else None) if K else None
-        cmd = ctrl.step_estimated(t, pose, obs)
+        if recorded is not None:  # every recorded observation taken up to now, not yet given
+            start = fed
+            while fed < len(recorded) and float(recorded[fed]["t_s"]) <= t + 1e-9:
+                fed += 1
+            seen = recorded[start:fed]
+        else:
+            seen = sensor.observe(k)
+        cmd = ctrl.step(t, pose, seen)
         if cmd.done:
             break
         vr, vl = cmd.v_right_mps, cmd.v_left_mps
@@ -124,6 +209,7 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", no
         poses.append(pose.copy())
         k += 1
     events = ctrl.events
+
 
     poses_a = np.array(poses)
     vr_a = np.array(vr_cmd + [0.0])
@@ -135,21 +221,27 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", no
     profile = WheelProfile.from_commands(t_rows, poses_a, v_a, w_a, robot)
     check = check_profile(profile, robot, jerk=bool(st.jerk_limited), initial_wheel_speeds=(0.0, 0.0))
 
-    # executed distances on a fine grid along the arcs
+    # executed distances: on a fine grid along the arcs (figures), and their minimum
+    # continuous in time at any obstacle speed
     tf, xyf = fine_executed(poses_a, vr_a[:-1], vl_a[:-1], Ts, D)
     if K:
-        obs_f = np.stack([m.position(tf) for m in obstacles])  # (K, M, 2)
-        dist = np.hypot(*(xyf[None] - obs_f).transpose(2, 0, 1))
+        dist = np.stack([np.hypot(*(xyf - m.position(tf)).T) for m in obstacles])  # (K, M)
+        if spans is not None:
+            dist = np.where((tf[None] >= spans[:, :1]) & (tf[None] <= spans[:, 1:]), dist, np.nan)
         tracks = np.stack([m.position(t_rows) for m in obstacles])
-        kk, jj = np.unravel_index(int(np.argmin(dist)), dist.shape)
-        dmin = float(dist[kk, jj])
-        t_at = float(tf[jj])
-        contact_gap = dist - contact_d[:, None]
-        cmin = float(contact_gap.min())
+        d_k, t_k = min_distance_continuous(poses_a, vr_a[:-1], vl_a[:-1], Ts, D, obstacles, spans)
+        kk = int(np.argmin(d_k))
+        dmin, t_at = float(d_k[kk]), float(t_k[kk])
+        cmin = float(np.min(d_k - contact_d))
     else:
         dist = np.zeros((0, len(tf)))
         tracks = np.zeros((0, len(t_rows), 2))
         dmin, t_at, kk, cmin = math.inf, math.nan, None, math.inf
+    # the executed motion against the static obstacles and the bounds, continuous between samples
+    motion = certify_motion(arcs_from_commands(poses_a[0], vr_a[:-1], vl_a[:-1], Ts, D), scenario, check_goal=False)
+    static_kept = bool(motion.valid)
+    if not static_kept:
+        reasons.append("static clearance: " + motion.reason)
     kept = bool(dmin >= N - 1e-9)
     if not kept:
         reasons.append(f"safety distance N = {N:.3f} m breached by {N - dmin:.3f} m "
@@ -171,15 +263,22 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", no
         "min_distance_m": finite_or_none(dmin) if K else None,
         "min_distance_obstacle": None if kk is None else int(kk),
         "min_distance_t_s": finite_or_none(t_at) if K else None,
-        "safety_kept": kept and not timed_out,
+        "safety_kept": kept and not contact and not timed_out,
         "breach_m": round(max(0.0, N - dmin), 6) if K else 0.0,
         "contact": contact,
         "contact_margin_m": finite_or_none(cmin) if K else None,
         "robot_radius_m": r_robot,
+        "min_static_clearance_m": finite_or_none(motion.min_clearance_m),
+        "static_clearance_kept": static_kept,
+        "bounds_margin_m": finite_or_none(motion.bounds_margin_m),
+        "decision_time_s": {"median": float(np.median(ctrl.decision_times_s)) if ctrl.decision_times_s else 0.0,
+                            "max": float(np.max(ctrl.decision_times_s)) if ctrl.decision_times_s else 0.0,
+                            "n": len(ctrl.decision_times_s)},
+        "static_guard_commands": int(ctrl.guarded),
         "duration_s": round(duration, 6),
         "nominal_duration_s": round(nominal_duration, 6),
         "time_loss_s": round(duration - nominal_duration, 6),
-        "goal_reached": bool(goal_err < 0.05 and not timed_out),
+        "goal_reached": bool(goal_err <= GOAL_TOL_M and not timed_out),
         "final_position_error_m": goal_err,
         "events": events,
         "n_triggers": len(solves),
@@ -197,6 +296,7 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", no
         "filtered_commands": int(ctrl.filtered),
         "max_filter_change_mps": ctrl.max_change,
         "reasons": reasons,
+        "sensing": sensing.to_dict() if recorded is None else {"replayed_observations": len(recorded)},
         "settings": {"cruise_fraction": nom_info.get("cruise_fraction", st.cruise_fraction), "horizon_s": st.horizon_s,
                      "margin_m": st.margin_m, "window_s": ctrl.ctx.window_s, "rescale_direction": st.rescale_direction,
                      "sample_time_s": Ts, "qp_backend": st.qp_backend, "jerk_limited": bool(st.jerk_limited),

@@ -1,14 +1,89 @@
-"""The safety study of the avoidance stage: seeded random encounters with moving obstacles."""
+"""The safety study of the avoidance stage: seeded random encounters with moving obstacles.
+
+:func:`run_encounters` runs encounters ``0..n-1`` (encounter ``i`` on scene ``i mod len(scenes)``,
+obstacles drawn by :func:`random_encounter` from ``numpy.random.default_rng((seed, i))``), each
+with every strategy, on any :class:`concurrent.futures.Executor` (a process pool by default;
+``dask.distributed``'s ``Client.get_executor()`` too). Rows are streamed to a CSV in encounter
+order as they finish, and are identical whatever the executor (bar the wall-time columns
+``wall_s``, ``max_solve_ms`` and the decision times): every encounter depends only on its
+seed and index. :func:`table` prints the summary. Sensing may be imperfect
+(:class:`toolkit.avoid.simulator.Sensing`: noise, latency, dropout).
+
+Nominal path per scene: the certified exact shortest path (:func:`toolkit.exact.exact_shortest_path`),
+driven by the nominal profile at 0.7 of the wheel limits.
+"""
 from __future__ import annotations
 
+import csv
 import math
+import os
+import sys
+import time
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
-from ..scenario import MovingObstacle, Scenario
-from .types import Trajectory
+from ..errors import InputError
+from ..exact import exact_shortest_path
+from ..profile import check_profile
+from ..scenario import MovingObstacle, Scenario, load_scenario
+from .nominal import nominal_trajectory
+from .simulator import Sensing, run_avoidance
+from .types import STRATEGIES, Trajectory
 
-__all__ = ["random_encounter"]
+__all__ = ["random_encounter", "EncounterTask", "run_encounter", "run_encounters", "table", "write_rows_csv",
+           "STUDY_STRATEGIES"]
+
+STUDY_STRATEGIES = ("none", "rescale", "replan", "auto")
+#: the first 3 s of each encounter leave the monitor a look at the threat
+T_STAR_MIN_S = 3.0
+
+_CACHE: dict = {}
+
+
+@dataclass(frozen=True)
+class EncounterTask:
+    """One encounter: its index and seed, the scene files, strategies, settings overrides
+    (``(name, value)`` pairs of :class:`~toolkit.avoid.types.AvoidanceSettings`) and sensing
+    (noise m, latency samples, dropout probability)."""
+
+    index: int
+    seed: int
+    scenes: tuple
+    strategies: tuple = STUDY_STRATEGIES
+    settings: tuple = ()
+    noise_m: float = 0.0
+    latency_samples: int = 0
+    dropout: float = 0.0
+
+
+def hash_seed(seed: int, i: int) -> int:
+    """The sensing seed of encounter ``i`` (independent of the obstacle draw)."""
+    return int(np.random.default_rng((seed, i, 7)).integers(2**31))
+
+
+def scene(name: str):
+    """(scenario, nominal) for a scene file, cached per process."""
+    if name not in _CACHE:
+        sc = load_scenario(name)
+        path = exact_shortest_path(sc).path_m
+        _CACHE[name] = (sc, nominal_trajectory(path, sc, 0.7))
+    return _CACHE[name]
+
+
+def make_encounter(scenes, i: int, seed: int = 0):
+    """Encounter ``i``: ``(scene file, tuple of MovingObstacle)``."""
+    rng = np.random.default_rng((seed, i))
+    name = scenes[i % len(scenes)]
+    sc, (nom, _, _) = scene(name)
+    return name, random_encounter(sc, nom, rng, t_min_s=T_STAR_MIN_S)
+
+
+def run_decisions(summary: dict):
+    """Every solve time in the run's events (triggers, resumes, improvements) (s)."""
+    return (e["solve_time_s"] for e in summary["events"] if e.get("options") is not None)
 
 
 def random_encounter(scenario: Scenario, nominal: Trajectory, rng: np.random.Generator, *,
@@ -43,3 +118,234 @@ def random_encounter(scenario: Scenario, nominal: Trajectory, rng: np.random.Gen
         out.append(MovingObstacle(radius_m=float(radius), center_m=(float(p0[0]), float(p0[1])),
                                   speed_mps=float(speed), heading_rad=float(heading)))
     return tuple(out)
+
+
+def run_encounter(task: EncounterTask) -> list[dict]:
+    """Run one encounter with every strategy of ``task``: a list of result rows (dicts)."""
+    i, seed, strategies, opts = task.index, task.seed, task.strategies, dict(task.settings)
+    name, obstacles = make_encounter(task.scenes, i, seed)
+    sc, nominal = scene(name)
+    sc = sc.with_changes(moving_obstacles=obstacles)
+    sensing = Sensing(task.noise_m, task.latency_samples, task.dropout, seed=hash_seed(seed, i))
+    vmax = max(m.max_speed_mps for m in obstacles)
+    nom = nominal[0]
+    rows = []
+    geometry = ""
+    for strat in strategies:
+        t0 = time.perf_counter()
+        run = run_avoidance(sc, nominal=nominal, strategy=strat, sensing=sensing, **opts)
+        s = run.summary
+        # the jerk check whether or not the run was jerk-limited (the summary's check has it only then)
+        jerk_chk = check_profile(run.profile, sc.robot, jerk=True, initial_wheel_speeds=(0.0, 0.0))
+        solves = [e["solve_time_s"] for e in s["events"] if e.get("options") is not None]
+        rescale_t = [o["solve_time_s"] for e in s["events"] for o in e.get("options", [])
+                     if o["action"] in ("speed_up", "slow_down")]
+        replan_t = [o["solve_time_s"] for e in s["events"] for o in e.get("options", []) if o["action"] == "replan"]
+        nlp_t = [st["time_s"] for e in s["events"] for o in e.get("options", []) for st in o.get("nlp_starts", [])]
+        if strat == "none" and s["min_distance_t_s"] is not None:
+            # the encounter's geometry at the unavoided closest approach: angle between the
+            # robot's and the obstacle's velocities, and the room left by static obstacles
+            tc, k = s["min_distance_t_s"], s["min_distance_obstacle"]
+            rs = nom.sample(tc)[0]
+            vo = obstacles[k].velocity(tc)
+            ang = math.degrees(abs((math.atan2(vo[1], vo[0]) - rs[2] + math.pi) % (2 * math.pi) - math.pi))
+            kind = "head-on" if ang > 135 else "from behind" if ang < 45 else "crossing"
+            room = (float(np.min(np.hypot(*(sc.centers_m - rs[:2]).T) - sc.inflated_radii_m))
+                    if len(sc.obstacles) else math.inf)
+            geometry = f"{kind} ({ang:.0f} deg), static clearance {room:.2f} m at the conflict"
+        last_reason = next((e["reason"] for e in reversed(s["events"]) if e["action"] == "none"), "")
+        rows.append({
+            "encounter": i, "scene": Path(name).name, "n_obstacles": len(obstacles), "max_obstacle_speed_mps": vmax,
+            "slower": vmax <= sc.robot.max_wheel_speed_mps, "strategy": strat,
+            "safety_kept": s["safety_kept"], "contact": s["contact"], "min_distance_m": s["min_distance_m"],
+            "breach_m": s["breach_m"], "time_loss_s": s["time_loss_s"], "duration_s": s["duration_s"],
+            "goal_reached": s["goal_reached"], "profile_ok": s["profile_check"]["ok"],
+            "jerk_ok": jerk_chk.jerk_violations == 0, "max_jerk_mps3": jerk_chk.max_wheel_jerk_mps3,
+            "filtered_commands": s.get("filtered_commands", 0),
+            "min_static_clearance_m": s["min_static_clearance_m"], "static_clearance_kept": s["static_clearance_kept"],
+            "final_position_error_m": s["final_position_error_m"], "guarded_commands": s["static_guard_commands"],
+            "decision_times_s": list(run_decisions(s)),
+            "actions": "+".join(f"{a}{n}" for a, n in s["actions"].items() if n),
+            "solve_times_s": solves, "rescale_times_s": rescale_t, "replan_times_s": replan_t, "nlp_times_s": nlp_t,
+            "geometry": geometry,
+            "reason": last_reason[:200], "wall_s": time.perf_counter() - t0,
+        })
+    return rows
+
+
+def _pct(x):
+    return f"{100.0 * np.mean(x):5.1f} %" if len(x) else "    - "
+
+
+def _q(x, q, scale=1.0, fmt="{:7.2f}"):
+    return fmt.format(scale * float(np.quantile(x, q))) if len(x) else "      -"
+
+
+def table(rows, out=None):
+    """Print the per-strategy table, the slower/faster split and the unsolved encounters."""
+    out = sys.stdout if out is None else out
+    present = {r["strategy"] for r in rows}
+    by = {s: [r for r in rows if r["strategy"] == s] for s in STUDY_STRATEGIES if s in present}
+    n = len(by["none"])
+    solved_any = {r["encounter"] for r in rows if r["strategy"] != "none" and r["safety_kept"]}
+    print(f"\n{n} encounters ({sum(r['slower'] for r in by['none'])} with every obstacle no faster than the "
+          f"robot's top speed)\n", file=out)
+    hdr = (f"{'strategy':9s} {'safe':>8s} {'contact':>8s} {'contact|solvable':>17s} {'loss med':>8s} "
+           f"{'loss p99':>8s} {'trig/run':>8s} {'dec med ms':>10s} {'dec p99 ms':>10s} {'profile ok':>10s}")
+    print(hdr, file=out)
+    print("-" * len(hdr), file=out)
+    for s, rs in by.items():
+        loss = [r["time_loss_s"] for r in rs if r["goal_reached"]]
+        solves = [t for r in rs for t in r["solve_times_s"]]
+        cont_solvable = [r["contact"] for r in rs if r["encounter"] in solved_any]
+        print(f"{s:9s} {_pct([r['safety_kept'] for r in rs]):>8s} {_pct([r['contact'] for r in rs]):>8s} "
+              f"{_pct(cont_solvable):>17s} {_q(loss, 0.5):>8s} {_q(loss, 0.99):>8s} "
+              f"{np.mean([len(r['solve_times_s']) for r in rs]):8.2f} {_q(solves, 0.5, 1e3, '{:10.1f}'):>10s} "
+              f"{_q(solves, 0.99, 1e3, '{:10.1f}'):>10s} {_pct([r['profile_ok'] for r in rs]):>10s}", file=out)
+    resc = [t for r in rows for t in r["rescale_times_s"]]
+    repl = [t for r in rows for t in r["replan_times_s"]]
+    nlp = [t for r in rows for t in r["nlp_times_s"]]
+    print(f"\nsolve times (ms): rescale option (QP solves + checks) median {_q(resc, 0.5, 1e3, '{:.2f}')} "
+          f"p99 {_q(resc, 0.99, 1e3, '{:.2f}')}; replan option (all NLP starts + checks) median "
+          f"{_q(repl, 0.5, 1e3, '{:.1f}')} p99 {_q(repl, 0.99, 1e3, '{:.1f}')}; one IPOPT solve (warm "
+          f"start) median {_q(nlp, 0.5, 1e3, '{:.1f}')} p99 {_q(nlp, 0.99, 1e3, '{:.1f}')}", file=out)
+    dec = [t for r in rows if r["strategy"] != "none" for t in r["solve_times_s"]]
+    if dec:
+        print(f"decisions over the sample time (0.2 s): {100 * np.mean(np.array(dec) > 0.2):.2f} % of {len(dec)}",
+              file=out)
+    print("static clearance of the executed motion (continuous, certify_motion): intrusions "
+          + ", ".join(f"{s} {sum(not r['static_clearance_kept'] for r in rs)}/{len(rs)} (min "
+                      f"{min((r['min_static_clearance_m'] for r in rs if r['min_static_clearance_m'] is not None), default=math.inf):.4f} m)"
+                      for s, rs in by.items() if rs), file=out)
+    print("final position within 1 cm of the goal: "
+          + ", ".join(f"{s} {_pct([r['final_position_error_m'] <= 0.01 for r in rs]).strip()} (max "
+                      f"{1e3 * max(r['final_position_error_m'] for r in rs):.1f} mm)" for s, rs in by.items() if rs),
+          file=out)
+    steps = [t for r in rows if r["strategy"] != "none" for t in r["decision_times_s"]]
+    if steps:
+        print(f"controller decisions (every solve in a step: triggers, resumes, improvements): {len(steps)}, "
+              f"median {1e3 * float(np.median(steps)):.1f} ms, p99 {1e3 * float(np.quantile(steps, 0.99)):.1f} ms, "
+              f"max {1e3 * max(steps):.1f} ms, over the sample time (0.2 s): {100 * np.mean(np.array(steps) > 0.2):.2f} %",
+              file=out)
+    print("wheel jerk within the limit (second differences, whether or not jerk-limited): "
+          + ", ".join(f"{s} {_pct([r['jerk_ok'] for r in rs]).strip()} (max {max(r['max_jerk_mps3'] for r in rs):.1f} "
+                      f"m/s^3)" for s, rs in by.items() if rs), file=out)
+    print("\nsafety kept, split by obstacle speed:", file=out)
+    print(f"{'strategy':9s} {'<= robot top speed':>20s} {'faster':>10s}", file=out)
+    for s, rs in by.items():
+        slow = [r["safety_kept"] for r in rs if r["slower"]]
+        fast = [r["safety_kept"] for r in rs if not r["slower"]]
+        print(f"{s:9s} {_pct(slow):>20s} {_pct(fast):>10s}", file=out)
+    loss_auto = {r["encounter"]: r["time_loss_s"] for r in by["auto"] if r["safety_kept"]}
+    for s in ("rescale", "replan"):
+        both = [(loss_auto[r["encounter"]], r["time_loss_s"]) for r in by.get(s, [])
+                if r["safety_kept"] and r["encounter"] in loss_auto]
+        if both:
+            a, b = np.array(both).T
+            print(f"auto vs {s} where both keep N ({len(both)}): mean time loss {a.mean():+.2f} s vs "
+                  f"{b.mean():+.2f} s, median {np.median(a):+.2f} s vs {np.median(b):+.2f} s; auto lower in "
+                  f"{int(np.sum(a < b - 1e-6))}, higher in {int(np.sum(a > b + 1e-6))}", file=out)
+    geo = {r["encounter"]: r["geometry"] for r in by["none"]}
+    unsolved = [r for r in by["auto"] if r["encounter"] not in solved_any]
+    print(f"\nencounters no strategy could solve: {len(unsolved)}", file=out)
+    groups: dict = {}
+    for r in unsolved:
+        key = ("obstacle faster than the robot's top speed" if not r["slower"] else
+               "obstacle no faster than the robot")
+        groups.setdefault(key, []).append(r)
+    for key, rs in groups.items():
+        print(f"  {len(rs):4d}  {key}", file=out)
+        kinds: dict = {}
+        for r in rs:
+            g = geo.get(r["encounter"], "").split(" (")[0] or "?"
+            kinds[g] = kinds.get(g, 0) + 1
+        print("        by geometry: " + ", ".join(f"{k} {v}" for k, v in sorted(kinds.items())), file=out)
+        for r in rs[:8]:
+            print(f"        #{r['encounter']} {r['scene']} k={r['n_obstacles']} v={r['max_obstacle_speed_mps']:.2f} "
+                  f"breach {r['breach_m']:.3f} m; {geo.get(r['encounter'], '')}", file=out)
+
+
+CSV_SKIP = ("solve_times_s", "rescale_times_s", "replan_times_s", "nlp_times_s", "decision_times_s", "geometry")
+
+
+def _csv_row(r: dict) -> dict:
+    row = {k: (repr(v) if isinstance(v, float) else v) for k, v in r.items() if k not in CSV_SKIP}
+    row["n_triggers"] = len(r["solve_times_s"])
+    row["max_solve_ms"] = repr(1e3 * max(r["solve_times_s"], default=0.0))
+    return row
+
+
+def write_rows_csv(rows, path: str | os.PathLike) -> None:
+    """Write result rows as CSV (lists dropped; ``n_triggers``, ``max_solve_ms`` added)."""
+    rows = list(rows)
+    with open(path, "w", newline="") as fh:
+        w = None
+        for r in rows:
+            row = _csv_row(r)
+            if w is None:
+                w = csv.DictWriter(fh, fieldnames=list(row))
+                w.writeheader()
+            w.writerow(row)
+
+
+def run_encounters(n: int, scenes, *, seed: int = 0, strategies=STUDY_STRATEGIES, executor: Executor | None = None,
+                   workers: int = 1, csv_path: str | os.PathLike | None = None, noise_m: float = 0.0,
+                   latency_samples: int = 0, dropout: float = 0.0, **settings) -> list[dict]:
+    """Run encounters ``0..n-1`` (see the module docstring); rows in encounter order.
+
+    ``scenes``: scenario files; ``executor``: any Executor (default: a process pool of
+    ``workers``, or in-process for 1; a given executor is not shut down); ``csv_path``: rows
+    streamed there in encounter order as they finish; ``settings``: avoidance settings for
+    every run. Strategies must include ``none`` and ``auto`` for :func:`table`.
+    """
+    n = int(n)
+    if n < 1:
+        raise InputError(f"n must be >= 1, got {n}")
+    bad = [s for s in strategies if s not in STRATEGIES]
+    if bad:
+        raise InputError(f"strategies: unknown {', '.join(bad)} (choose from {', '.join(STRATEGIES)})")
+    Sensing(noise_m, latency_samples, dropout)  # validates
+    scenes = tuple(str(Path(s)) for s in scenes)
+    if not scenes:
+        raise InputError("scenes: give at least one scenario file")
+    tasks = [EncounterTask(i, int(seed), scenes, tuple(strategies), tuple(sorted(settings.items())),
+                           float(noise_m), int(latency_samples), float(dropout)) for i in range(n)]
+    fh = open(csv_path, "w", newline="") if csv_path else None
+    writer = None
+    rows: list[dict] = []
+    done: dict = {}
+
+    def emit(i, rs):
+        nonlocal writer
+        done[i] = rs
+        while len(rows) // max(len(strategies), 1) in done:
+            k = len(rows) // max(len(strategies), 1)
+            for r in done.pop(k):
+                rows.append(r)
+                if fh is not None:
+                    row = _csv_row(r)
+                    if writer is None:
+                        writer = csv.DictWriter(fh, fieldnames=list(row))
+                        writer.writeheader()
+                    writer.writerow(row)
+            if fh is not None:
+                fh.flush()
+
+    own = executor is None and workers > 1
+    try:
+        if executor is None and workers <= 1:
+            for t in tasks:
+                emit(t.index, run_encounter(t))
+        else:
+            ex = ProcessPoolExecutor(min(int(workers), n, os.cpu_count() or 1)) if own else executor
+            try:
+                futures = {ex.submit(run_encounter, t): t.index for t in tasks}
+                for f in as_completed(futures):
+                    emit(futures[f], f.result())
+            finally:
+                if own:
+                    ex.shutdown(cancel_futures=True)
+    finally:
+        if fh is not None:
+            fh.close()
+    return rows

@@ -116,13 +116,21 @@ class Trajectory:
 @dataclass(frozen=True)
 class Observation:
     """What the robot knows of the moving obstacles at time ``t_s``: positions ``(K, 2)``,
-    velocity estimates ``(K, 2)`` (constant-velocity predictor) and radii ``(K,)``."""
+    velocity estimates ``(K, 2)`` (constant-velocity predictor), radii ``(K,)``, their ids and
+    ``excess_m`` ``(K,)``: how far the contact distance (robot radius + obstacle radius +
+    clearance) exceeds N (m, >= 0; None: 0). Predicted distances are reported less the
+    excess, so that comparing them with N means "N kept and no contact"."""
 
     t_s: float
     positions: np.ndarray
     velocities: np.ndarray
     radii: np.ndarray
     ids: tuple = ()
+    excess_m: np.ndarray | None = None
+
+    def id_of(self, i: int):
+        """The observation id of obstacle ``i`` (its index when no ids were given)."""
+        return self.ids[i] if len(self.ids) > i else int(i)
 
     def predict(self, t) -> np.ndarray:
         """``(K, M, 2)`` predicted centres at times ``t`` (M,)."""
@@ -216,9 +224,18 @@ class AvoidanceSettings:
     improve_max_fails : at most this many unsuccessful improvement tries in a row (1).
     history_samples : the driven positions kept for the refuge search (samples).
     goal_tol_m : the run ends when the robot is this close to the goal and can stop (m).
+    stop_tol_m : or this close, past the goal (it does not back up) (m).
+    dock_s : this long before the plan's arrival the jerk-limited stop aims at the goal itself
+        (ruckig's position interface per wheel, no reversal), not at the plan's poses (s).
     settle_timeout_s : or this long after the plan's arrival, if it can stop (s).
     park_tol_m, park_tol_rad : holding at a refuge: within these of the rest pose the robot
         stays put (m, rad).
+
+    static_margin_m : the nominal path is smoothed to keep this much more than the static
+        clearance where it can (the room the command tracking needs) (m).
+    static_guard : before a command is sent its arc is checked against the static obstacles
+        and the bounds; one that would enter them is replaced by the best of a few
+        alternatives (the full deadbeat correction, the plan's own step, braking).
 
     Sensing:
 
@@ -254,12 +271,16 @@ class AvoidanceSettings:
     improve_max_fails: int = 4
     history_samples: int = 150
     goal_tol_m: float = 0.005
+    stop_tol_m: float = 0.01
+    dock_s: float = 0.4
     settle_timeout_s: float = 10.0
     park_tol_m: float = 0.05
     park_tol_rad: float = 0.3
+    static_margin_m: float = 0.02
+    static_guard: bool = True
     max_obstacles: int | None = None
-    tracker_alpha: float = 0.6
-    tracker_beta: float = 0.25
+    tracker_alpha: float = 0.8
+    tracker_beta: float = 0.5
     tracker_forget_s: float = 1.0
 
     def __post_init__(self):

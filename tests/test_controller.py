@@ -1,0 +1,201 @@
+"""The online controller (AvoidanceController) driven from outside, the obstacle tracker, and
+the executed-run checks: continuous distances at any speed, radius-aware safety, static
+clearance of the executed arcs, the clean stop, runs without moving obstacles."""
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from toolkit import AvoidanceController
+from toolkit.avoid.estimate import ObstacleTracker
+from toolkit.avoid.simulator import run_avoidance
+from toolkit.exact import exact_shortest_path
+from toolkit.scenario import MovingObstacle, load_scenario
+
+DATA = Path(__file__).resolve().parent.parent / "data"
+
+
+def arc_step(pose, vr, vl, dt, D):
+    """The test's own exact arc (Eqs 2-4 with theta' = (V_R - V_L)/D): the chord
+    ``v dt sin(a)/a`` at the mid heading, ``a = omega dt / 2`` (the arithmetic in the order a
+    simulator would use, so that a 1e-9 comparison is about the loop, not rounding)."""
+    x, y, th = pose
+    v, w = 0.5 * (vr + vl), (vr - vl) / D
+    dth = w * dt
+    a = 0.5 * dth
+    sinc = 1.0 - a * a / 6.0 if abs(a) < 1e-4 else math.sin(a) / a
+    chord = v * dt * sinc
+    mid = th + 0.5 * dth
+    return np.array([x + chord * math.cos(mid), y + chord * math.sin(mid), th + dth])
+
+
+def arc_points(pose, vr, vl, dt, D, n=200):
+    return np.array([arc_step(pose, vr, vl, s, D) for s in np.linspace(0.0, dt, n)])
+
+
+@pytest.fixture(scope="module")
+def exp2():
+    sc = load_scenario(DATA / "paper_experiment2.json")
+    return sc, exact_shortest_path(sc).path_m
+
+
+@pytest.fixture(scope="module")
+def exp2_run(exp2):
+    sc, path = exp2
+    return run_avoidance(sc, path, strategy="auto")
+
+
+def test_outside_loop_gives_the_same_run(exp2, exp2_run):
+    sc, path = exp2
+    ctrl = AvoidanceController(sc, path, strategy="auto", max_obstacles=1)
+    Ts, D = sc.robot.sample_time_s, sc.robot.wheel_base_m
+    m = sc.moving_obstacles[0]
+    pose = ctrl.start_pose
+    poses = [pose]
+    for k in range(2000):
+        t = k * Ts
+        c = np.asarray(m.center_m) + t * (m.speed_mps * np.array([math.cos(m.heading_rad), math.sin(m.heading_rad)]))
+        cmd = ctrl.step(t, pose, [{"id": "walker", "t_s": t, "x_m": c[0], "y_m": c[1], "radius_m": m.radius_m}])
+        if cmd.done:
+            assert cmd.v_right_mps == 0.0 and cmd.v_left_mps == 0.0
+            break
+        assert abs(cmd.v_right_mps) <= sc.robot.max_wheel_speed_mps and abs(cmd.v_left_mps) <= sc.robot.max_wheel_speed_mps
+        pose = arc_step(pose, cmd.v_right_mps, cmd.v_left_mps, Ts, D)
+        poses.append(pose)
+    else:
+        pytest.fail("the controller never reached the goal")
+    poses = np.array(poses)
+    p = exp2_run.profile
+    assert len(poses) == len(p.x_m)
+    assert np.max(np.abs(poses[:, 0] - p.x_m)) < 1e-9
+    assert np.max(np.abs(poses[:, 1] - p.y_m)) < 1e-9
+    assert np.max(np.abs(poses[:, 2] - p.theta_rad)) < 1e-9
+    assert any(e["action"] != "none" for e in exp2_run.summary["events"])  # it did avoid
+
+
+def test_controller_sees_only_its_observations(exp2):
+    """The scenario's own moving obstacle is not used: with no observations the robot drives
+    the nominal run, never triggering."""
+    sc, path = exp2
+    ctrl = AvoidanceController(sc, path)
+    Ts, D = sc.robot.sample_time_s, sc.robot.wheel_base_m
+    pose = ctrl.start_pose
+    for k in range(400):
+        cmd = ctrl.step(k * Ts, pose, [])
+        assert cmd.event is None
+        if cmd.done:
+            break
+        pose = arc_step(pose, cmd.v_right_mps, cmd.v_left_mps, Ts, D)
+    assert cmd.done and np.hypot(*(pose[:2] - sc.goal_m)) <= 0.01
+
+
+def test_tracker_with_noise_and_missed_samples():
+    rng = np.random.default_rng(1)
+    tr = ObstacleTracker(0.6, 0.25, forget_s=1.0)
+    v_true = np.array([0.4, -0.3])
+    est = None
+    for k in range(60):
+        t = 0.2 * k
+        seen = [] if k % 7 == 3 else [{"id": "a", "t_s": t, "x_m": 1 + v_true[0] * t + rng.normal(0, 0.02),
+                                       "y_m": 2 + v_true[1] * t + rng.normal(0, 0.02), "radius_m": 0.2}]
+        est = tr.update(t, seen)
+    assert np.hypot(*(est.velocities[0] - v_true)) < 0.1
+    assert np.hypot(*(est.positions[0] - (np.array([1, 2]) + v_true * 0.2 * 59))) < 0.05
+    # not seen for longer than forget_s: dropped
+    assert len(tr.update(0.2 * 59 + 1.5, []).positions) == 0
+
+
+def test_tracker_exact_constant_velocity_from_the_second_sample():
+    tr = ObstacleTracker()
+    for k in range(4):
+        est = tr.update(0.2 * k, [{"id": 7, "t_s": 0.2 * k, "x_m": 3 - 0.5 * 0.2 * k, "y_m": 1.0, "radius_m": 0.1}])
+        if k >= 1:
+            assert np.allclose(est.velocities[0], [-0.5, 0.0], atol=1e-12)
+
+
+def test_latency_is_predicted_forward():
+    tr = ObstacleTracker()
+    tr.update(0.2, [{"id": 1, "t_s": 0.0, "x_m": 0.0, "y_m": 0.0, "radius_m": 0.1}])
+    est = tr.update(0.4, [{"id": 1, "t_s": 0.2, "x_m": 0.2, "y_m": 0.0, "radius_m": 0.1}])
+    assert np.allclose(est.positions[0], [0.4, 0.0]) and np.allclose(est.velocities[0], [1.0, 0.0])
+
+
+def test_executed_run_keeps_static_clearance_and_stops_cleanly(exp2, exp2_run):
+    sc, _ = exp2
+    s = exp2_run.summary
+    p = exp2_run.profile
+    Ts, D = sc.robot.sample_time_s, sc.robot.wheel_base_m
+    # independent check: dense points on every executed arc against the inflated circles
+    worst = math.inf
+    for i in range(len(p.x_m) - 1):
+        pts = arc_points((p.x_m[i], p.y_m[i], p.theta_rad[i]), p.v_right_mps[i], p.v_left_mps[i], Ts, D, 40)
+        for o in sc.obstacles:
+            worst = min(worst, float(np.min(np.hypot(pts[:, 0] - o.center_m[0], pts[:, 1] - o.center_m[1])))
+                        - o.radius_m - sc.clearance_m)
+    assert s["static_clearance_kept"] is True
+    assert worst >= -1e-9
+    assert s["min_static_clearance_m"] <= worst + 1e-6  # the certificate is not optimistic
+    # clean stop: at rest at the end, no reversal, within 1 cm of the goal
+    assert p.v_right_mps[-1] == 0.0 and p.v_left_mps[-1] == 0.0
+    assert np.min(p.v_mps[p.t_s >= p.t_s[-1] - 2.0]) >= 0.0  # no reversal at the goal
+    assert math.hypot(p.x_m[-1] - sc.goal_m[0], p.y_m[-1] - sc.goal_m[1]) <= 0.01
+    assert exp2_run.check.ok
+
+
+def test_fast_obstacle_is_seen_between_samples(exp2):
+    """W5: an obstacle at 300 m/s crossing the robot's way 1.6 cm from its centre."""
+    sc, path = exp2
+    base = run_avoidance(sc.with_changes(moving_obstacles=()), path, strategy="none")
+    p = base.profile
+    i = 25
+    th = p.theta_rad[i]
+    side = np.array([-math.sin(th), math.cos(th)])
+    fwd = np.array([math.cos(th), math.sin(th)])
+    # it crosses along the robot's heading direction 1.6 cm to its side at t = 5 s
+    c = np.array([p.x_m[i], p.y_m[i]]) + 0.016 * side
+    start = c - 300.0 * 5.0 * fwd
+    ob = MovingObstacle(radius_m=0.05, center_m=(float(start[0]), float(start[1])), speed_mps=300.0,
+                        heading_rad=float(th))
+    run = run_avoidance(sc.with_changes(moving_obstacles=(ob,)), path, strategy="none")
+    s = run.summary
+    # the test's own check: the robot is at (x_i, y_i) at t = 5 s and the obstacle passes there
+    assert s["min_distance_m"] <= 0.016 + 1e-6
+    assert s["safety_kept"] is False and s["contact"] is True
+
+
+def test_contact_is_a_breach_even_when_N_is_kept():
+    """W2: a big obstacle whose centre stays more than N from the robot, but touches it."""
+    sc = load_scenario(DATA / "paper_experiment1.json")
+    path = exact_shortest_path(sc).path_m
+    # the robot passes (near) the path's midpoint; park a 0.8 m obstacle 0.92 m to its side
+    mid = path[len(path) // 2]
+    d = path[len(path) // 2 + 1] - path[len(path) // 2 - 1]
+    side = np.array([-d[1], d[0]]) / np.hypot(*d)
+    best = None
+    for sgn in (1, -1):
+        c = mid + sgn * 0.92 * side
+        gaps = [np.hypot(*(c - o.center_m)) - o.radius_m - 0.8 for o in sc.obstacles]
+        if min(gaps) > 0:
+            best = c
+    if best is None:
+        pytest.skip("no room for the obstacle beside the path")
+    ob = MovingObstacle(radius_m=0.8, center_m=(float(best[0]), float(best[1])), speed_mps=0.0)
+    run = run_avoidance(sc.with_changes(moving_obstacles=(ob,)), path, strategy="none")
+    s = run.summary
+    p = run.profile
+    centre_min = float(np.min(np.hypot(p.x_m - best[0], p.y_m - best[1])))
+    touch = centre_min < s["robot_radius_m"] + 0.8 + sc.clearance_m
+    if touch:
+        assert s["contact"] is True and s["safety_kept"] is False
+    # the monitor sees the predicted contact (or the breach of N)
+    assert any(e["obstacle"] == 0 for e in s["events"]) or not touch
+
+
+def test_no_moving_obstacles_runs_and_reports():
+    sc = load_scenario(DATA / "paper_experiment1.json")
+    path = exact_shortest_path(sc).path_m
+    run = run_avoidance(sc, path)
+    s = run.summary
+    assert s["min_distance_m"] is None and s["safety_kept"] is True and s["static_clearance_kept"] is True
+    assert s["goal_reached"] and run.check.ok
