@@ -165,31 +165,27 @@ def test_fast_obstacle_is_seen_between_samples(exp2):
 
 
 def test_contact_is_a_breach_even_when_N_is_kept():
-    """W2: a big obstacle whose centre stays more than N from the robot, but touches it."""
-    sc = load_scenario(DATA / "paper_experiment1.json")
-    path = exact_shortest_path(sc).path_m
-    # the robot passes (near) the path's midpoint; park a 0.8 m obstacle 0.92 m to its side
-    mid = path[len(path) // 2]
-    d = path[len(path) // 2 + 1] - path[len(path) // 2 - 1]
-    side = np.array([-d[1], d[0]]) / np.hypot(*d)
-    best = None
-    for sgn in (1, -1):
-        c = mid + sgn * 0.92 * side
-        gaps = [np.hypot(*(c - o.center_m)) - o.radius_m - 0.8 for o in sc.obstacles]
-        if min(gaps) > 0:
-            best = c
-    if best is None:
-        pytest.skip("no room for the obstacle beside the path")
-    ob = MovingObstacle(radius_m=0.8, center_m=(float(best[0]), float(best[1])), speed_mps=0.0)
-    run = run_avoidance(sc.with_changes(moving_obstacles=(ob,)), path, strategy="none")
+    """W2: a parked 0.8 m obstacle whose centre stays 0.92 m (> N) from the path touches the robot."""
+    from toolkit.scenario import scenario_from_dict
+
+    sc = scenario_from_dict({"name": "lane", "bounds": {"x": [0, 8], "y": [0, 4]}, "start": [0.5, 2.0],
+                             "goal": [7.5, 2.0], "obstacles": [],
+                             "moving_obstacles": [{"center": [4.0, 2.92], "radius": 0.8, "speed": 0.0, "heading": 0.0}]})
+    path = np.column_stack([np.linspace(0.5, 7.5, 200), np.full(200, 2.0)])
+    run = run_avoidance(sc, path, strategy="none")
     s = run.summary
     p = run.profile
-    centre_min = float(np.min(np.hypot(p.x_m - best[0], p.y_m - best[1])))
-    touch = centre_min < s["robot_radius_m"] + 0.8 + sc.clearance_m
-    if touch:
-        assert s["contact"] is True and s["safety_kept"] is False
-    # the monitor sees the predicted contact (or the breach of N)
-    assert any(e["obstacle"] == 0 for e in s["events"]) or not touch
+    # the test's own contact check on the executed samples
+    centre_min = float(np.min(np.hypot(p.x_m - 4.0, p.y_m - 2.92)))
+    assert sc.safety_distance_m < centre_min < s["robot_radius_m"] + 0.8 + sc.clearance_m
+    assert s["contact"] is True and s["safety_kept"] is False
+    # the monitor flags the predicted contact although N is never breached
+    assert s["events"] and s["events"][0]["predicted_min_distance_m"] < sc.safety_distance_m
+    # and with avoidance the robot keeps off it
+    run = run_avoidance(sc, path, strategy="auto")
+    p = run.profile
+    assert float(np.min(np.hypot(p.x_m - 4.0, p.y_m - 2.92))) >= run.summary["robot_radius_m"] + 0.8 + sc.clearance_m
+    assert run.summary["safety_kept"] is True
 
 
 def test_no_moving_obstacles_runs_and_reports():
@@ -199,3 +195,103 @@ def test_no_moving_obstacles_runs_and_reports():
     s = run.summary
     assert s["min_distance_m"] is None and s["safety_kept"] is True and s["static_clearance_kept"] is True
     assert s["goal_reached"] and run.check.ok
+
+
+# ----------------------------------------------------------------------------- CLI, replay, study
+
+
+def test_cli_avoid_without_moving_obstacles(tmp_path, capsys):
+    """C1: no moving obstacle used to crash at the print."""
+    import json
+
+    from toolkit.cli import main
+
+    exp1 = str(DATA / "paper_experiment1.json")
+    ex = tmp_path / "exact.json"
+    assert main(["exact", exp1, "--out", str(ex)]) == 0
+    out = tmp_path / "avoid.json"
+    assert main(["avoid", exp1, "--from", str(ex), "--out", str(out)]) == 0
+    assert "no moving obstacle" in capsys.readouterr().out
+    s = json.loads(out.read_text())
+    assert s["min_distance_m"] is None and s["static_clearance_kept"] is True and s["min_static_clearance_m"] > 0
+
+
+def test_cli_replay_ignores_the_scenarios_obstacles(tmp_path):
+    """--observations drives the controller; Experiment 2's own obstacle is not used. The
+    recorded obstacle crosses the path, disappears for a second and reappears."""
+    import json
+
+    from toolkit.avoid.replay import write_observations_csv
+    from toolkit.cli import main
+
+    exp2 = str(DATA / "paper_experiment2.json")
+    ex = tmp_path / "exact.json"
+    assert main(["exact", exp2, "--out", str(ex)]) == 0
+    rec = []
+    for k in range(80):
+        t = 0.2 * k
+        if 30 <= k < 35:
+            continue  # not seen for a second
+        rec.append({"t_s": t, "id": "cart", "x_m": 5.5 - 0.25 * t, "y_m": 5.2, "radius_m": 0.15})
+    obs_csv = tmp_path / "obs.csv"
+    write_observations_csv(rec, obs_csv)
+    out = tmp_path / "replay.json"
+    code = main(["avoid", exp2, "--from", str(ex), "--observations", str(obs_csv), "--out", str(out)])
+    s = json.loads(out.read_text())
+    assert code in (0, 1)
+    assert s["sensing"] == {"replayed_observations": len(rec)}
+    # the distance reported is to the recorded cart, over the time it was recorded
+    assert s["min_distance_m"] is not None and s["min_distance_m"] < 3.0
+    assert all(e.get("obstacle_id") in ("cart", None) for e in s["events"])
+
+
+def test_cli_observations_file_errors(tmp_path):
+    from toolkit.avoid.replay import read_observations_csv
+    from toolkit.errors import InputError
+
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t_s,id,x_m,y_m\n0,a,1,2\n")
+    with pytest.raises(InputError, match="radius_m"):
+        read_observations_csv(bad)
+    bad.write_text("t_s,id,x_m,y_m,radius_m\n0,a,nan,2,0.1\n")
+    with pytest.raises(InputError, match="row 2"):
+        read_observations_csv(bad)
+
+
+def test_exit_reasons_include_static_clearance():
+    from types import SimpleNamespace
+
+    from toolkit.cli import avoid_problems
+
+    s = {"safety_kept": True, "static_clearance_kept": False, "min_static_clearance_m": -0.003}
+    assert any("static obstacle" in p for p in avoid_problems(s, SimpleNamespace(ok=True, reasons=[])))
+    assert avoid_problems({**s, "static_clearance_kept": True}, SimpleNamespace(ok=True, reasons=[])) == []
+
+
+def test_html_animation(exp2, exp2_run, tmp_path):
+    from toolkit.avoid.animate import decision_at, write_animation
+
+    sc, _ = exp2
+    path = write_animation(exp2_run, sc, tmp_path / "run.html", step=10)
+    html = path.read_text()
+    assert "<script" in html and len(html) > 10_000
+    first = exp2_run.summary["events"][0]
+    assert decision_at(exp2_run, 0.0) == "nominal" or first["t_s"] == 0.0
+    assert decision_at(exp2_run, first["t_s"]).startswith(first["action"])
+
+
+def test_study_rows_identical_whatever_the_executor(tmp_path):
+    from concurrent.futures import ThreadPoolExecutor
+
+    from toolkit.avoid.study import rows_from_csv, run_encounters
+
+    scenes = [str(DATA / "sparse_3.json")]
+    timing = {"wall_s", "solve_times_s", "rescale_times_s", "replan_times_s", "nlp_times_s", "decision_times_s"}
+    a = run_encounters(2, scenes, strategies=("none", "rescale"), csv_path=tmp_path / "a.csv")
+    with ThreadPoolExecutor(2) as ex:
+        b = run_encounters(2, scenes, strategies=("none", "rescale"), executor=ex)
+    assert [r["encounter"] for r in a] == [0, 0, 1, 1]
+    assert [{k: v for k, v in r.items() if k not in timing} for r in a] == \
+        [{k: v for k, v in r.items() if k not in timing} for r in b]
+    back = rows_from_csv(tmp_path / "a.csv")
+    assert [r["min_distance_m"] for r in back] == [r["min_distance_m"] for r in a]

@@ -262,6 +262,18 @@ def avoid_problems(s: dict, check) -> list[str]:
     return problems
 
 
+def cmd_encounters(args) -> int:
+    from .avoid.study import STUDY_STRATEGIES, run_encounters, table
+
+    strategies = tuple(args.strategies.split(",")) if args.strategies else STUDY_STRATEGIES
+    if "none" not in strategies or "auto" not in strategies:
+        raise UsageError("path-toolkit encounters: --strategies must include none and auto (the table compares them)")
+    rows = run_encounters(args.n, args.scenarios, seed=args.seed, strategies=strategies, workers=args.workers,
+                          csv_path=args.out, noise_m=args.noise, latency_samples=args.latency, dropout=args.dropout)
+    table(rows)
+    return 0
+
+
 def cmd_study(args) -> int:
     from .study import study, write_study_csv
 
@@ -344,6 +356,18 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--animate", metavar="FILE",
                    help="animation of the run: .gif, .mp4 (needs ffmpeg) or .html (self-contained player)")
     q.set_defaults(func=cmd_avoid)
+
+    q = sub.add_parser("encounters", help="safety study: seeded random moving-obstacle encounters, every strategy")
+    q.add_argument("scenarios", metavar="SCENARIO", nargs="+", help="scenes (encounter i on scene i mod count)")
+    q.add_argument("--n", type=int, default=100, help="number of encounters (default 100)")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    q.add_argument("--strategies", default=None, help="comma-separated (default none,rescale,replan,auto)")
+    q.add_argument("--noise", type=float, default=0.0, help="observation noise sigma (m)")
+    q.add_argument("--latency", type=int, default=0, help="observation latency (samples)")
+    q.add_argument("--dropout", type=float, default=0.0, help="probability that an observation is lost")
+    q.add_argument("--out", metavar="FILE.csv", help="rows streamed here, one per encounter and strategy")
+    q.set_defaults(func=cmd_encounters)
 
     q = sub.add_parser("study", help="batch comparison, one CSV row per run")
     q.add_argument("scenarios", metavar="SCENARIO", nargs="+")

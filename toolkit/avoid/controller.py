@@ -99,7 +99,8 @@ class AvoidanceController:
                                    horizon_s=float(st.horizon_s), window_s=st.rescale_window_s,
                                    rescale_direction=st.rescale_direction, evade=bool(st.evade),
                                    evade_inline_iterations=int(st.evade_inline_iterations),
-                                   jerk_limited=bool(st.jerk_limited), best_effort_gain_m=float(st.best_effort_gain_m))
+                                   jerk_limited=bool(st.jerk_limited), best_effort_gain_m=float(st.best_effort_gain_m),
+                                   nlp_static_margin_m=float(st.nlp_static_margin_m))
         # a new plan must keep N over the window and a little beyond, not just the horizon
         self.ctx.verify_s = max(self.ctx.window_s, self.ctx.horizon_s) + st.verify_extra_s
         if strategy in ("auto", "rescale", "replan"):

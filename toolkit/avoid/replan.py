@@ -20,7 +20,8 @@ Constraints:
 * the *tail*: the first 2 s of the rejoined trajectory after the window keep the same
   distance (so a rejoin straight into the obstacle is not chosen);
 * static obstacles (the 6 nearest to the window, within 1.5 m of it): node distance
-  ``>= radius + clearance + 1 cm`` (steps are <= 10 cm), and the bounds;
+  ``>= radius + clearance + nlp_static_margin_m`` (2 cm by default: room for the tracking
+  of the executed commands; steps are <= 10 cm), and the bounds;
 * rejoin: ``X_M`` = the rejoined trajectory's pose at ``tau_e``, and the last command within
   ``a_wheel Ts`` of its wheel speeds just after ``tau_e``; ``tau_e`` between a delay of
   0.9 and an advance of 0.45 window lengths.
@@ -653,5 +654,6 @@ def checked_option(res: dict, plan: Trajectory, obs: Observation, t_start: float
 
 
 def jerk_args(state: RobotState, ctx: DecisionContext) -> dict:
-    """The NLP's jerk rows: from the two last commands, when the run is jerk-limited."""
-    return {"u_prev2": state.wheels_prev, "jerk_limited": ctx.jerk_limited}
+    """The NLP's per-run keywords: the jerk rows (from the two last commands, when the run is
+    jerk-limited) and the static margin at the nodes."""
+    return {"u_prev2": state.wheels_prev, "jerk_limited": ctx.jerk_limited, "static_margin_m": ctx.nlp_static_margin_m}

@@ -268,6 +268,7 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", no
         "contact": contact,
         "contact_margin_m": finite_or_none(cmin) if K else None,
         "robot_radius_m": r_robot,
+        "obstacle_radii_m": [float(m.radius_m) for m in obstacles],
         "min_static_clearance_m": finite_or_none(motion.min_clearance_m),
         "static_clearance_kept": static_kept,
         "bounds_margin_m": finite_or_none(motion.bounds_margin_m),

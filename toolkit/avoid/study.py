@@ -34,7 +34,7 @@ from .simulator import Sensing, run_avoidance
 from .types import STRATEGIES, Trajectory
 
 __all__ = ["random_encounter", "EncounterTask", "run_encounter", "run_encounters", "table", "write_rows_csv",
-           "STUDY_STRATEGIES"]
+           "STUDY_STRATEGIES", "rows_from_csv"]
 
 STUDY_STRATEGIES = ("none", "rescale", "replan", "auto")
 #: the first 3 s of each encounter leave the monitor a look at the threat
@@ -272,7 +272,35 @@ def _csv_row(r: dict) -> dict:
     row = {k: (repr(v) if isinstance(v, float) else v) for k, v in r.items() if k not in CSV_SKIP}
     row["n_triggers"] = len(r["solve_times_s"])
     row["max_solve_ms"] = repr(1e3 * max(r["solve_times_s"], default=0.0))
+    for k in CSV_SKIP[:-1]:  # the timing lists, for a table from a (partial) CSV
+        row[k.replace("_s", "_ms", 1) if k.endswith("_s") else k] = ";".join(f"{1e3 * t:.3f}" for t in r[k])
     return row
+
+
+def rows_from_csv(path: str | os.PathLike) -> list[dict]:
+    """Rows read back from a study CSV (complete or partial), in the form :func:`table` takes."""
+    def val(v):
+        if v in ("True", "False"):
+            return v == "True"
+        if v == "":
+            return None
+        try:
+            return float(v) if any(c in v for c in ".eEn") else int(v)
+        except ValueError:
+            return v
+
+    out = []
+    with open(path, newline="") as fh:
+        for raw in csv.DictReader(fh):
+            r = {k: val(v) for k, v in raw.items()}
+            for k in CSV_SKIP[:-1]:
+                txt = raw.get(k.replace("_s", "_ms", 1), "")
+                r[k] = [float(x) / 1e3 for x in txt.split(";") if x]
+            r["geometry"] = ""
+            r["scene"], r["strategy"], r["actions"], r["reason"] = raw["scene"], raw["strategy"], raw["actions"], raw["reason"]
+            out.append(r)
+    n = len({r["strategy"] for r in out}) or 1
+    return out[:len(out) // n * n]
 
 
 def write_rows_csv(rows, path: str | os.PathLike) -> None:

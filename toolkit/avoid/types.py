@@ -233,9 +233,13 @@ class AvoidanceSettings:
 
     static_margin_m : the nominal path is smoothed to keep this much more than the static
         clearance where it can (the room the command tracking needs) (m).
-    static_guard : before a command is sent its arc is checked against the static obstacles
-        and the bounds; one that would enter them is replaced by the best of a few
-        alternatives (the full deadbeat correction, the plan's own step, braking).
+    nlp_static_margin_m : the re-optimised windows keep their nodes this far outside the
+        static clearance (m).
+    static_guard : (off by default) before a command is sent its arc is checked against the
+        static obstacles and the bounds; one that would enter them is replaced by the best of
+        a few alternatives (the full deadbeat correction, the plan's own step, braking). In
+        the bench it traded millimetre intrusions for robots braking beside an obstacle
+        while the plan ran on: the margins above are what keeps the clearance.
 
     Sensing:
 
@@ -277,7 +281,8 @@ class AvoidanceSettings:
     park_tol_m: float = 0.05
     park_tol_rad: float = 0.3
     static_margin_m: float = 0.02
-    static_guard: bool = True
+    nlp_static_margin_m: float = 0.02
+    static_guard: bool = False
     max_obstacles: int | None = None
     tracker_alpha: float = 0.8
     tracker_beta: float = 0.5
@@ -371,6 +376,7 @@ class DecisionContext:
     pending_evade: bool = False
     jerk_limited: bool = False
     best_effort_gain_m: float = 0.02
+    nlp_static_margin_m: float = 0.02
     qp: Any = None
     nlp: Any = None
 
