@@ -215,8 +215,9 @@ class AvoidanceController:
             # holding at a refuge: stay put (a deadbeat pose correction at rest would have to
             # turn on the spot to fix a lateral error of millimetres, and cycles)
             ref = ref_now = pose.copy()
-        # arrived (a plan that ends at the goal): stop, never back up to correct an overshoot
-        stopping = not math.isinf(plan.t_end) and t + Ts >= plan.t_end - 1e-9
+        # arrived (a plan that ends at the goal) and within stop_tol_m: stop, never back up
+        stopping = (not math.isinf(plan.t_end) and t + Ts >= plan.t_end - 1e-9
+                    and math.hypot(plan.x[-1] - pose[0], plan.y[-1] - pose[1]) < self.settings.stop_tol_m)
         docking = not math.isinf(plan.t_end) and t + Ts >= plan.t_end - self.settings.dock_s
         if self.jfilter is None:
             vr, vl, was_clipped = step_command(pose, ref, self.prev, robot)
@@ -229,9 +230,7 @@ class AvoidanceController:
             target = jerk_target(pose, ref_now, ref, robot, self.settings.jerk_feedback_gain)
             if stopping and target[0] + target[1] < 0:
                 target = (0.0, 0.0)
-            goal = (plan.x[-1], plan.y[-1])
-            docked = self.jfilter.dock(self.prev, self.acc, wheel_distances_to(pose, goal, robot.wheel_base_m)) \
-                if docking else None
+            docked = self._dock(pose) if docking else None
             (vr, vl), acc = docked if docked is not None else self.jfilter.step(self.prev, self.acc, target)
             change = max(abs(vr - target[0]), abs(vl - target[1]))
             self.filtered += change > 1e-9
@@ -242,6 +241,26 @@ class AvoidanceController:
         if self.jfilter is not None:
             self.acc = acc
         return vr, vl
+
+    def _dock(self, pose):
+        """The jerk-limited stop at the goal itself (ruckig's position interface per wheel),
+        once the goal is ahead and about a braking distance away (so that it stops there,
+        neither short nor past it); straight braking within ``stop_tol_m`` of a goal that is
+        no longer ahead; None otherwise (farther off, the deadbeat correction, which may
+        back up: the stop must end within 1 cm)."""
+        plan, st = self.plan, self.settings
+        goal = (plan.x[-1], plan.y[-1])
+        dist = np.array(wheel_distances_to(pose, goal, self.robot.wheel_base_m))
+        if np.any(dist <= 0.0):
+            if math.hypot(goal[0] - pose[0], goal[1] - pose[1]) < st.stop_tol_m:
+                # at (or just past, or beside) the goal: brake straight, never turn or back up
+                return self.jfilter.step(self.prev, self.acc, (0.0, 0.0))
+            return None
+        brake = self.jfilter.braking_distances(self.prev, self.acc)
+        step_m = max(abs(self.prev[0]), abs(self.prev[1])) * self.robot.sample_time_s
+        if float(np.max(dist)) > st.dock_reach * float(np.max(np.abs(brake))) + step_m:
+            return None
+        return self.jfilter.dock(self.prev, self.acc, dist)
 
     def _static_gap(self, pose, vr: float, vl: float) -> float:
         """Least static clearance and bounds margin (m) of the arc the command drives."""

@@ -94,7 +94,7 @@ class WheelJerkFilter:
         object.__setattr__(self, "_accepted", (Result.Working, Result.Finished))
         # the stop at the goal: the position interface, to rest after given wheel distances
         dock = InputParameter(2)
-        dock.synchronization = Synchronization.Time
+        dock.synchronization = Synchronization.Phase  # constant wheel-speed ratio (one arc) where it can
         dock.max_velocity = [v_lim] * 2
         dock.max_acceleration = [a_lim] * 2
         dock.max_jerk = [j_lim] * 2
@@ -160,6 +160,23 @@ class WheelJerkFilter:
         if res not in self._accepted:
             raise SolveError(f"ruckig failed: {res}")
         return tuple(float(x) for x in out.new_velocity), tuple(float(x) for x in out.new_acceleration)
+
+    def braking_distances(self, v, a) -> np.ndarray:
+        """Distance (m) each wheel still travels if braked to rest now, time-optimally
+        within the limits (signed, like its speed)."""
+        v = np.asarray(v, dtype=float).reshape(2)
+        a = np.asarray(a, dtype=float).reshape(2)
+        if not self.admissible(v, a):
+            return np.full(2, np.inf)
+        _, a_lim, _ = self.limits
+        inp, out = self._input, self._output
+        inp.current_position = [0.0, 0.0]
+        inp.current_velocity = v.tolist()
+        inp.current_acceleration = np.clip(a, -a_lim, a_lim).tolist()
+        inp.target_velocity = [0.0, 0.0]
+        self._generator.update(inp, out)
+        traj = out.trajectory
+        return np.asarray(traj.at_time(traj.duration)[0], dtype=float)
 
     def dock(self, v, a, distances_m):
         """Wheel speeds and accelerations ``dt`` later on the jerk-limited trajectory that

@@ -48,11 +48,14 @@ def plot_avoidance(run: AvoidanceRun, scenario: Scenario, path: str | os.PathLik
     draw_scenario(ax_map, scenario, moving=False)
     ax_map.plot(*run.nominal_path_m.T, "--", color="0.4", lw=1.2, label="nominal path", zorder=3)
     ax_map.plot(*run.executed_path_m.T, color="tab:blue", lw=1.8, label="executed", zorder=4)
+    first = True
     for p in run.plans:
         if p["kind"] == "replan":
             pl = np.asarray(p["polyline"])
             n = min(len(pl), 200)
-            ax_map.plot(pl[:n, 0], pl[:n, 1], color="tab:purple", lw=0.8, alpha=0.6, zorder=3)
+            ax_map.plot(pl[:n, 0], pl[:n, 1], color="tab:purple", lw=0.8, alpha=0.6, zorder=3,
+                        label="re-optimised plans" if first else None)
+            first = False
     t_rows = prof.t_s
     for k, (m, tr) in enumerate(zip(scenario.moving_obstacles, run.obstacle_tracks)):
         ax_map.plot(tr[:, 0], tr[:, 1], ":", color="tab:red", lw=1.2, zorder=2,

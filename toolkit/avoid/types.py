@@ -225,8 +225,11 @@ class AvoidanceSettings:
     history_samples : the driven positions kept for the refuge search (samples).
     goal_tol_m : the run ends when the robot is this close to the goal and can stop (m).
     stop_tol_m : or this close, past the goal (it does not back up) (m).
-    dock_s : this long before the plan's arrival the jerk-limited stop aims at the goal itself
-        (ruckig's position interface per wheel, no reversal), not at the plan's poses (s).
+    dock_s, dock_reach : within ``dock_s`` of the plan's arrival, once the goal is at most
+        ``dock_reach`` braking distances (plus one step) ahead, the jerk-limited stop aims at
+        the goal itself (ruckig's position interface per wheel, no reversal), not at the
+        plan's poses (s, 1); within ``stop_tol_m`` of a goal no longer ahead it brakes
+        straight.
     settle_timeout_s : or this long after the plan's arrival, if it can stop (s).
     park_tol_m, park_tol_rad : holding at a refuge: within these of the rest pose the robot
         stays put (m, rad).
@@ -274,9 +277,10 @@ class AvoidanceSettings:
     retry_backoff_max: float = 3.0
     improve_max_fails: int = 4
     history_samples: int = 150
-    goal_tol_m: float = 0.005
+    goal_tol_m: float = 0.01
     stop_tol_m: float = 0.01
-    dock_s: float = 0.4
+    dock_s: float = 3.0
+    dock_reach: float = 1.3
     settle_timeout_s: float = 10.0
     park_tol_m: float = 0.05
     park_tol_rad: float = 0.3
