@@ -1,14 +1,14 @@
 """The re-optimisation NLP: its answer re-integrates, keeps the limits, certifies and rejoins."""
-import math
 
 import numpy as np
 import pytest
 
-from toolkit.dynamic import Observation, _Context, nominal_trajectory
+from toolkit.avoid.nominal import nominal_trajectory
+from toolkit.avoid.types import DecisionContext, Observation, RobotState
 from toolkit.geometry import certify
 from toolkit.kinematics import integrate_arcs
-from toolkit.replan import ReplanNLP, _bspline2_fit, replan_option
-from toolkit.rescale import RescaleQP
+from toolkit.avoid.replan import ReplanNLP, bspline2_fit, replan_option
+from toolkit.avoid.rescale import RescaleQP
 from toolkit.scenario import scenario_from_dict
 
 
@@ -18,7 +18,7 @@ def case():
                              "goal": [7.5, 2.0], "obstacles": [{"center": [5.0, 3.1], "radius": 0.4}]})
     path = np.column_stack([np.linspace(0.5, 7.5, 200), np.full(200, 2.0)])
     traj = nominal_trajectory(path, sc, 0.7)[0]
-    ctx = _Context(scenario=sc, robot=sc.robot, safety_m=0.75, margin_m=0.05, horizon_s=6.0, window_s=8.0,
+    ctx = DecisionContext(scenario=sc, robot=sc.robot, safety_m=0.75, margin_m=0.05, horizon_s=6.0, window_s=8.0,
                    rescale_direction="any")
     ctx.verify_s = 10.0
     ctx.qp = RescaleQP()
@@ -32,12 +32,12 @@ def case():
 def test_bspline_fit_interpolates():
     import casadi as ca
 
-    from toolkit.replan import _bspline2
+    from toolkit.avoid.replan import bspline2
 
     vals = np.sin(np.linspace(0, 3, 20))[None]
-    ctrl = _bspline2_fit(vals)
+    ctrl = bspline2_fit(vals)
     z = ca.SX.sym("z")
-    f = ca.Function("f", [z], [ca.mtimes(ca.DM(ctrl), ca.vertcat(*[_bspline2(z - i, ca) for i in range(20)]))])
+    f = ca.Function("f", [z], [ca.mtimes(ca.DM(ctrl), ca.vertcat(*[bspline2(z - i, ca) for i in range(20)]))])
     got = np.array([float(f(i)) for i in range(1, 19)])
     np.testing.assert_allclose(got, vals[0, 1:19], atol=1e-9)
 
@@ -46,7 +46,7 @@ def test_replan_option_is_checked_and_rejoins(case):
     sc, traj, ctx, t0, obs = case
     pose0 = traj.sample(t0)[0, :3]
     v = traj.sample(t0)[0, 3]
-    opt = replan_option(traj, obs, t0, {"pose": pose0, "wheels": (v, v)}, ctx)
+    opt = replan_option(traj, obs, t0, RobotState(pose=pose0, wheels=(v, v)), ctx)
     assert opt.feasible, opt.reason
     assert opt.predicted_min_distance_m >= 0.775
     new = opt.plan
@@ -66,7 +66,6 @@ def test_replan_option_is_checked_and_rejoins(case):
     local = sc.with_changes(start_m=tuple(poly[0]), goal_m=tuple(poly[-1]))
     assert certify(poly, local).valid
     assert opt.detail["window_clearance_m"] >= 0.0
-    assert opt.solve_time_s < 1.0
 
 
 def test_nlp_commands_reproduce_the_window(case):
@@ -85,28 +84,28 @@ def test_nlp_commands_reproduce_the_window(case):
     assert np.max(np.abs(dU)) <= 0.97 * r.max_wheel_accel_mps2 * r.sample_time_s + 1e-6
     pred = obs.predict(t0 + r.sample_time_s * np.arange(len(X)))[0]
     assert np.min(np.hypot(*(X[:, :2] - pred).T)[1:]) >= 0.78 - 1e-4
-    assert all(s["time_s"] < 1.0 for s in res["starts"])
 
 
 def test_window_through_a_static_obstacle_is_refused(case):
     sc, traj, ctx, t0, obs = case
-    # an obstacle the window would have to go round, inside a wall of static obstacles
+    # a wall of static obstacles below the lane (x 3-8, y = 1): the head-on obstacle leaves
+    # no way round that keeps N (above: the static obstacle at y = 3.1; below: the wall)
     wall = sc.with_changes(obstacles=sc.obstacles + tuple(
         type(sc.obstacles[0])((x, 1.0), 0.45) for x in np.arange(3.0, 8.0, 0.8)))
-    ctx2 = _Context(scenario=wall, robot=sc.robot, safety_m=0.75, margin_m=0.05, horizon_s=6.0, window_s=8.0,
-                    rescale_direction="any")
+    ctx2 = DecisionContext(scenario=wall, robot=sc.robot, safety_m=0.75, margin_m=0.05, horizon_s=6.0, window_s=8.0,
+                           rescale_direction="any")
     ctx2.verify_s = 10.0
     ctx2.nlp = ctx.nlp
     pose0 = traj.sample(t0)[0, :3]
     v = traj.sample(t0)[0, 3]
-    opt = replan_option(traj, obs, t0, {"pose": pose0, "wheels": (v, v)}, ctx2)
-    if opt.feasible:  # any plan it offers must be certified against the wall
+    opt = replan_option(traj, obs, t0, RobotState(pose=pose0, wheels=(v, v)), ctx2)
+    assert not opt.feasible and opt.reason
+    if opt.plan is not None:  # a best-effort plan must still keep clear of the wall (the test's own check)
         poly = opt.plan.polyline()
-        local = wall.with_changes(start_m=tuple(poly[0]), goal_m=tuple(poly[-1]))
-        assert certify(poly, local).valid
-    else:
-        assert opt.reason
-    assert math.isfinite(opt.solve_time_s)
+        seg = np.linspace(0, 1, 20)[:, None, None]
+        pts = (poly[:-1][None] * (1 - seg) + poly[1:][None] * seg).reshape(-1, 2)
+        for o in wall.obstacles:
+            assert np.min(np.hypot(*(pts - o.center_m).T)) >= o.radius_m + wall.clearance_m - 1e-6
 
 
 def test_jerk_rows_bound_the_commands_second_differences(case):

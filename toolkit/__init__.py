@@ -29,9 +29,10 @@ _EXPORTS = {
     "fit_reference": "reference", "NotMonotoneError": "reference",
     "make_profile": "profile", "certify_executed": "profile", "check_profile": "profile", "write_profile_csv": "profile",
     "read_profile_csv": "profile", "WheelProfile": "profile",
-    "run_avoidance": "dynamic", "nominal_trajectory": "dynamic", "random_encounter": "dynamic",
+    "run_avoidance": "avoid.simulator", "nominal_trajectory": "avoid.nominal", "random_encounter": "avoid.study",
+    "AvoidanceController": "avoid.controller", "AvoidanceSettings": "avoid.types",
     "draw_scenario": "plot", "plot_paths": "plot", "plot_convergence": "plot", "plot_wheel_profile": "plot",
-    "plot_avoidance": "plot_dynamic", "plot_snapshots": "plot_dynamic",
+    "plot_avoidance": "avoid.plot", "plot_snapshots": "avoid.plot",
 }
 
 # polygons and maps (issue 13)

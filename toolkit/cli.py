@@ -31,7 +31,7 @@ EXIT_CODES = """exit status:
   3    internal error (a bug): one line; --debug shows the traceback
   130  interrupted (Ctrl-C)
   143  terminated (SIGTERM)"""
-_COMMANDS = ("plan", "exact", "profile", "avoid", "study", "demo", "scenarios")
+_COMMANDS = ("plan", "exact", "profile", "avoid", "encounters", "study", "demo", "scenarios")
 
 
 class UsageError(InputError):
@@ -253,43 +253,83 @@ def _nominal_path(args, scen, command: str):
 
 
 def cmd_avoid(args) -> int:
-    from .dynamic import run_avoidance
+    from .avoid.replay import read_observations_csv
+    from .avoid.simulator import run_avoidance
     from .profile import write_profile_csv
 
     scen = _load(args.scenario)
     if not 0 < args.cruise <= 1:
         raise UsageError(f"path-toolkit avoid: --cruise: must be in (0, 1], got {args.cruise}")
+    observations = read_observations_csv(args.observations) if args.observations else None
     path = _nominal_path(args, scen, "avoid")
     if path is None:
         return 1
-    settings = _keyword_settings(run_avoidance, strategy=args.strategy, cruise_fraction=args.cruise,
-                                 evade=not args.no_evade)
-    run = run_avoidance(scen, path, **settings)
+    run = run_avoidance(scen, path, strategy=args.strategy, cruise_fraction=args.cruise, evade=not args.no_evade,
+                        observations=observations)
+    settings = dict(run.summary.get("settings", {}), strategy=args.strategy, observations=args.observations)
     s = run.summary
     if args.csv:
         write_profile_csv(run.profile, args.csv)
     if args.out:
         write_json_atomic(args.out, _with_provenance(s, scen, dict(settings, path=_path_source(args))))
     if args.plot:
-        from .plot_dynamic import plot_avoidance
+        from .avoid.plot import plot_avoidance
 
         plot_avoidance(run, scen, path=args.plot)
-    actions = [e["action"] + (f" ({e['mode']})" if e.get("mode") else "") + (" (best effort)" if e.get("best_effort") else "")
-               for e in s["events"]]
-    print(f"{scen.name}: strategy {s['strategy']}: {len(scen.moving_obstacles)} moving obstacle(s), "
-          f"{len(actions)} trigger(s) {actions if actions else ''}, min distance {s['min_distance_m']:.3f} m "
-          f"(N = {scen.safety_distance_m:g} m), safety {'kept' if s['safety_kept'] else 'BREACHED'}, "
-          f"duration {s['duration_s']:.2f} s vs nominal {s['nominal_duration_s']:.2f} s")
-    problems = []
-    if not s["safety_kept"]:
-        breach = s.get("breach_m")
-        problems.append("the safety distance was breached" + (f" by {breach:.3f} m" if breach else "")
-                        + (": " + "; ".join(s.get("reasons", [])) if s.get("reasons") else ""))
-    if not run.check.ok:
-        problems.append("the executed profile breaks the wheel limits: " + "; ".join(run.check.reasons))
+    if args.animate:
+        from .avoid.animate import write_animation
+
+        write_animation(run, scen, args.animate)
+    print(avoid_line(scen, s, n_obstacles=len(run.obstacle_tracks)))
+    problems = avoid_problems(s, run.check)
     if problems:
         print("path-toolkit avoid: " + " ".join(problems), file=sys.stderr)
         return 1
+    return 0
+
+
+def avoid_line(scen, s: dict, n_obstacles: int) -> str:
+    """One line on an avoidance run (no moving obstacle: no distance to report)."""
+    actions = [e["action"] + (f" ({e['mode']})" if e.get("mode") else "") + (" (best effort)" if e.get("best_effort") else "")
+               for e in s["events"]]
+    dist = ("no moving obstacle" if s["min_distance_m"] is None else
+            f"min distance {s['min_distance_m']:.3f} m (N = {scen.safety_distance_m:g} m), safety "
+            f"{'kept' if s['safety_kept'] else 'BREACHED'}")
+    static = ("n/a" if s["min_static_clearance_m"] is None else f"{s['min_static_clearance_m']:.4f} m")
+    return (f"{scen.name}: strategy {s['strategy']}: {n_obstacles} moving obstacle(s), "
+            f"{len(actions)} trigger(s) {actions if actions else ''}, {dist}, static clearance {static} "
+            f"({'kept' if s['static_clearance_kept'] else 'ENTERED'}), "
+            f"duration {s['duration_s']:.2f} s vs nominal {s['nominal_duration_s']:.2f} s")
+
+
+def avoid_problems(s: dict, check) -> list[str]:
+    """Why an avoidance run is exit 1 (empty: it is not)."""
+    problems = []
+    if not s["safety_kept"]:
+        breach = s.get("breach_m")
+        problems.append("the safety distance was breached or the robot touched an obstacle"
+                        + (f" (N short by {breach:.3f} m)" if breach else "")
+                        + (": " + "; ".join(s.get("reasons", [])) if s.get("reasons") else ""))
+    if not s["static_clearance_kept"]:
+        problems.append("the executed motion enters a static obstacle's clearance or leaves the bounds "
+                        f"(min static clearance {s['min_static_clearance_m']} m)")
+    if not check.ok:
+        problems.append("the executed profile breaks the wheel limits: " + "; ".join(check.reasons))
+    return problems
+
+
+def cmd_encounters(args) -> int:
+    from .avoid.study import STUDY_STRATEGIES, run_encounters, table
+
+    strategies = tuple(args.strategies.split(",")) if args.strategies else STUDY_STRATEGIES
+    if "none" not in strategies or "auto" not in strategies:
+        raise UsageError("path-toolkit encounters: --strategies must include none and auto (the table compares them)")
+    from .bundled import resolve_scenario
+
+    scenes = [str(resolve_scenario(p)) for p in args.scenarios]
+    rows = run_encounters(args.n, scenes, seed=args.seed, strategies=strategies, workers=args.workers,
+                          csv_path=args.out, noise_m=args.noise, latency_samples=args.latency, dropout=args.dropout)
+    table(rows)
     return 0
 
 
@@ -453,7 +493,27 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--out", metavar="FILE", help="JSON summary with the event log (default: not written)")
     q.add_argument("--plot", metavar="FILE",
                    help="PNG: paths, distance to the obstacles, wheel velocities (default: not drawn)")
+    q.add_argument("--observations", metavar="FILE.csv",
+                   help="replay recorded obstacle observations (columns t_s,id,x_m,y_m,radius_m); the "
+                        "scenario's moving obstacles are then ignored (default: simulate them)")
+    q.add_argument("--animate", metavar="FILE",
+                   help="animation of the run: .gif, .mp4 (needs ffmpeg) or .html (self-contained player) "
+                        "(default: none)")
     q.set_defaults(func=cmd_avoid)
+
+    q = _command(sub, "encounters", "safety study: seeded random moving-obstacle encounters, every strategy",
+                 "path-toolkit encounters paper_experiment1 cluttered_28 --n 100 --workers 2 --out enc.csv")
+    _scenario_arg(q, nargs="+")
+    q.add_argument("--n", type=_positive_int, default=100, help="number of encounters (encounter i on scene i mod count)")
+    q.add_argument("--seed", type=_seed, default=0, help="random seed of the encounters")
+    q.add_argument("--workers", type=_positive_int, default=1, help="worker processes")
+    q.add_argument("--strategies", default="none,rescale,replan,auto", help="comma-separated strategies")
+    q.add_argument("--noise", type=float, default=0.0, help="observation noise sigma (m)")
+    q.add_argument("--latency", type=int, default=0, help="observation latency (samples)")
+    q.add_argument("--dropout", type=float, default=0.0, help="probability that an observation is lost")
+    q.add_argument("--out", metavar="FILE.csv", help="rows streamed here, one per encounter and strategy "
+                   "(default: not written)")
+    q.set_defaults(func=cmd_encounters)
 
     q = _command(sub, "study", "batch comparison, one CSV row per run",
                  "path-toolkit study paper_experiment1 sparse_3 cluttered_28 --seeds 20 --workers 2 --refine "
@@ -529,7 +589,7 @@ def _remove_logging() -> None:
 
 
 #: options holding an output file (checked before any work starts)
-_OUTPUT_OPTIONS = ("out", "csv", "plot")
+_OUTPUT_OPTIONS = ("out", "csv", "plot", "animate")
 
 
 def _check_outputs(args) -> None:

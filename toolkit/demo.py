@@ -101,8 +101,8 @@ def run_demo(out_dir: Path) -> int:
     print(_table(["method", "duration_s", "peak_wheel_mps", "peak_wheel_mps2", "reint_err_m", "check"], prof_rows))
 
     # Experiment 2: the same static scene with the paper's moving obstacle
-    from .dynamic import run_avoidance
-    from .plot_dynamic import plot_avoidance
+    from .avoid.plot import plot_avoidance
+    from .avoid.simulator import run_avoidance
 
     exp2 = load_scenario(bundled_path("paper_experiment2"))
     av_rows = []
@@ -113,12 +113,14 @@ def run_demo(out_dir: Path) -> int:
         write_json_atomic(out_dir / f"avoid_{strategy}.json",
                           {**s, **provenance(exp2, strategy=strategy, path="the demo's refined plan")})
         plot_avoidance(run, exp2, path=out_dir / f"avoid_{strategy}.png")
-        all_valid &= bool(s["safety_kept"]) and run.check.ok
+        all_valid &= bool(s["safety_kept"]) and bool(s["static_clearance_kept"]) and run.check.ok
         av_rows.append([strategy, ", ".join(e["action"] for e in s["events"]) or "-",
                         f"{s['min_distance_m']:.3f}", "yes" if s["safety_kept"] else "NO",
+                        "-" if s["min_static_clearance_m"] is None else f"{s['min_static_clearance_m']:.4f}",
                         f"{s['duration_s']:.1f}", f"{s['nominal_duration_s']:.1f}"])
     print(f"\nExperiment 2 ({exp2.name}): moving obstacle, safety distance N = {exp2.safety_distance_m:g} m")
-    print(_table(["strategy", "actions", "min_dist_m", "N_kept", "duration_s", "nominal_s"], av_rows))
+    print(_table(["strategy", "actions", "min_dist_m", "N_kept", "static_clear_m", "duration_s", "nominal_s"],
+                 av_rows))
     print(f"\nwrote {out_dir}/paths.png, convergence.png, runs.csv, plan_*.json, exact.json, "
           f"profile_toppra.csv, wheels_toppra.png, avoid_*.csv|json|png")
     if not all_valid:

@@ -13,9 +13,10 @@ import os
 
 import numpy as np
 
-from .dynamic import AvoidanceRun, contact_distance
-from .plot import _plt, draw_scenario, save_figure
-from .scenario import Scenario
+from ..plot import draw_scenario, save_figure
+from ..scenario import Scenario
+from .monitor import contact_distance
+from .types import AvoidanceRun
 
 __all__ = ["plot_avoidance", "plot_snapshots"]
 
@@ -30,7 +31,7 @@ def plot_avoidance(run: AvoidanceRun, scenario: Scenario, path: str | os.PathLik
     """
     from matplotlib.patches import Circle as CirclePatch
 
-    plt = _plt()
+    import matplotlib.pyplot as plt  # lazy: matplotlib is an extra; the backend is matplotlib's choice
     if axes is None:
         fig = plt.figure(figsize=(13, 5.2))
         gs = fig.add_gridspec(2, 2, width_ratios=[1.0, 1.5])
@@ -47,11 +48,14 @@ def plot_avoidance(run: AvoidanceRun, scenario: Scenario, path: str | os.PathLik
     draw_scenario(ax_map, scenario, moving=False)
     ax_map.plot(*run.nominal_path_m.T, "--", color="0.4", lw=1.2, label="nominal path", zorder=3)
     ax_map.plot(*run.executed_path_m.T, color="tab:blue", lw=1.8, label="executed", zorder=4)
+    first = True
     for p in run.plans:
         if p["kind"] == "replan":
             pl = np.asarray(p["polyline"])
             n = min(len(pl), 200)
-            ax_map.plot(pl[:n, 0], pl[:n, 1], color="tab:purple", lw=0.8, alpha=0.6, zorder=3)
+            ax_map.plot(pl[:n, 0], pl[:n, 1], color="tab:purple", lw=0.8, alpha=0.6, zorder=3,
+                        label="re-optimised plans" if first else None)
+            first = False
     t_rows = prof.t_s
     for k, (m, tr) in enumerate(zip(scenario.moving_obstacles, run.obstacle_tracks)):
         ax_map.plot(tr[:, 0], tr[:, 1], ":", color="tab:red", lw=1.2, zorder=2,
@@ -109,7 +113,7 @@ def plot_snapshots(run: AvoidanceRun, scenario: Scenario, times=None, path: str 
     around the closest approach (None: whole map)."""
     from matplotlib.patches import Circle as CirclePatch
 
-    plt = _plt()
+    import matplotlib.pyplot as plt  # lazy: matplotlib is an extra; the backend is matplotlib's choice
     s = run.summary
     N = scenario.safety_distance_m
     t_c = s.get("min_distance_t_s") or run.profile.duration_s / 2
