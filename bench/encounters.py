@@ -38,7 +38,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from toolkit.avoid.study import STUDY_STRATEGIES, run_encounters, table  # noqa: E402
+from toolkit import STUDY_STRATEGIES, encounter_table, run_encounters  # noqa: E402
 
 SCENES = tuple(str(ROOT / "data" / n) for n in ("paper_experiment1.json", "sparse_3.json", "cluttered_28.json"))
 
@@ -69,7 +69,7 @@ def main(argv=None):
     sense = f" --noise {a.noise:g} --latency {a.latency} --dropout {a.dropout:g}" if (a.noise or a.latency or a.dropout) else ""
     print(f"bench/encounters.py --n {a.n} --workers {a.workers} --seed {a.seed}{jl}{sense}: {wall:.0f} s wall "
           f"({os.cpu_count()} cores, shared)")
-    table(rows)
+    encounter_table(rows)
     return rows
 
 

@@ -31,6 +31,7 @@ _EXPORTS = {
     "read_profile_csv": "profile", "WheelProfile": "profile",
     "run_avoidance": "avoid.simulator", "nominal_trajectory": "avoid.nominal", "random_encounter": "avoid.study",
     "AvoidanceController": "avoid.controller", "AvoidanceSettings": "avoid.types",
+    "run_encounters": "avoid.study", "encounter_table": "avoid.study", "STUDY_STRATEGIES": "avoid.study",
     "draw_scenario": "plot", "plot_paths": "plot", "plot_convergence": "plot", "plot_wheel_profile": "plot",
     "plot_avoidance": "avoid.plot", "plot_snapshots": "avoid.plot",
 }

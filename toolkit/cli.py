@@ -319,7 +319,7 @@ def avoid_problems(s: dict, check) -> list[str]:
 
 
 def cmd_encounters(args) -> int:
-    from .avoid.study import STUDY_STRATEGIES, run_encounters, table
+    from .avoid.study import STUDY_STRATEGIES, encounter_table, run_encounters
 
     strategies = tuple(args.strategies.split(",")) if args.strategies else STUDY_STRATEGIES
     if "none" not in strategies or "auto" not in strategies:
@@ -329,7 +329,7 @@ def cmd_encounters(args) -> int:
     scenes = [str(resolve_scenario(p)) for p in args.scenarios]
     rows = run_encounters(args.n, scenes, seed=args.seed, strategies=strategies, workers=args.workers,
                           csv_path=args.out, noise_m=args.noise, latency_samples=args.latency, dropout=args.dropout)
-    table(rows)
+    encounter_table(rows)
     return 0
 
 

@@ -33,7 +33,7 @@ from .nominal import nominal_trajectory
 from .simulator import Sensing, run_avoidance
 from .types import STRATEGIES, Trajectory
 
-__all__ = ["random_encounter", "EncounterTask", "run_encounter", "run_encounters", "table", "write_rows_csv",
+__all__ = ["random_encounter", "EncounterTask", "run_encounter", "run_encounters", "encounter_table", "write_rows_csv",
            "STUDY_STRATEGIES", "rows_from_csv"]
 
 STUDY_STRATEGIES = ("none", "rescale", "replan", "auto")
@@ -181,7 +181,7 @@ def _q(x, q, scale=1.0, fmt="{:7.2f}"):
     return fmt.format(scale * float(np.quantile(x, q))) if len(x) else "      -"
 
 
-def table(rows, out=None):
+def encounter_table(rows, out=None):
     """Print the per-strategy table, the slower/faster split and the unsolved encounters."""
     out = sys.stdout if out is None else out
     present = {r["strategy"] for r in rows}
