@@ -223,7 +223,7 @@ def mutated(draw, base: dict | None = None) -> str:
         if action == "delete":
             del parent[key]
         elif action == "retype":
-            parent[key] = draw(st.sampled_from(EXTREMES))
+            parent[key] = copy.deepcopy(draw(st.sampled_from(EXTREMES)))  # later mutations must not edit EXTREMES
         elif action == "perturb" and isinstance(parent[key], (int, float)) and not isinstance(parent[key], bool):
             parent[key] = parent[key] + draw(st.floats(-3, 3))
         elif action == "scale" and isinstance(parent[key], (int, float)) and not isinstance(parent[key], bool):
@@ -379,8 +379,6 @@ def test_profile_is_clean_and_valid_means_valid(data, method):
 def test_avoid_is_clean_and_safe_means_safe(data, strategy, cruise):
     text = data.draw(scenario_text(moving=True))
     d = parsed(text)
-    # C1 (no moving obstacles: a crash in cmd_avoid's summary line) is fixed on the avoid branch
-    assume(d is None or not isinstance(d.get("moving_obstacles"), list) or d["moving_obstacles"])
     f = write("avoid.json", text)
     r = write("avoid_from.json", data.draw(result_text(text, exact_pct=AVOID_EXACT_PCT)))
     clean("avoid.csv", "avoid_out.json")
@@ -392,7 +390,12 @@ def test_avoid_is_clean_and_safe_means_safe(data, strategy, cruise):
         assert s["safety_kept"] is True
         t, xy = executed_positions((WORK / "avoid.csv").read_text(), substeps=1)
         n = d.get("safety_distance", 0.75)
-        for m in d["moving_obstacles"]:
+        lo, hi, centers, radii, _, _ = scene_arrays(d)
+        _, dense = executed_positions((WORK / "avoid.csv").read_text())
+        assert s["static_clearance_kept"] is True
+        assert np.all(dense >= lo - 1e-3) and np.all(dense <= hi + 1e-3)
+        assert clearance_m(dense, centers, radii) >= -1e-4, "a static obstacle entered while exit 0"
+        for m in d.get("moving_obstacles", []):
             c = np.array(m["center"]) + t[:, None] * m["speed"] * np.array([math.cos(m["heading"]),
                                                                               math.sin(m["heading"])])
             assert np.hypot(*(xy - c).T).min() >= n - 1e-2, "N breached while safety_kept"
