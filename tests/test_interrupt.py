@@ -68,3 +68,26 @@ def test_ctrl_c_during_refine_exits_130_and_writes_nothing(big_scene, tmp_path):
         assert not out.exists()
         inside_ipopt += "KeyboardInterrupt" in err  # CasADi reports the interrupt it caught
     assert inside_ipopt >= 1  # at least one try really landed inside IPOPT
+
+
+def test_ctrl_c_anywhere_in_the_demo_is_never_swallowed(tmp_path):
+    """SIGINT at several moments of the demo (planning, refinement, profiles, the avoidance
+    runs' NLPs): exit 130 each time it lands; a run that ends first must show no interrupt
+    that a solver swallowed (CasADi's KeyboardInterruptException warning)."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    landed = 0
+    for delay in (1.5, 2.5, 3.5, 4.5):
+        out = tmp_path / f"demo{delay}"
+        p = subprocess.Popen([sys.executable, "-m", "toolkit", "demo", "--out", str(out)], cwd=tmp_path, env=env,
+                             text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        time.sleep(delay)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=180)
+        assert "Traceback" not in err
+        assert not list(out.glob(".*.tmp")) if out.exists() else True
+        if p.returncode == 130:
+            landed += 1
+        else:
+            assert "KeyboardInterrupt" not in err, err[-500:]
+    assert landed >= 1

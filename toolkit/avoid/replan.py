@@ -59,6 +59,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..interrupt import solve_boundary
 from ..geometry import certify, polyline_point_distance
 from ..kinematics import arc_commands, body_to_wheel_speeds, integrate_arcs
 from .monitor import verify_plan
@@ -143,10 +144,11 @@ class ReplanNLP:
             opti.set_initial(o["X"], np.vstack([xs, 0 * xs, 0 * xs]))
             opti.set_initial(o["U"], np.full((2, M), v))
             opti.set_initial(o["z"], 0.6 * M)
-            try:
-                opti.solve_limited()
-            except RuntimeError:
-                pass
+            with solve_boundary():  # Ctrl-C inside IPOPT stops the run here, not swallowed
+                try:
+                    opti.solve_limited()
+                except RuntimeError:
+                    pass
             o["warm"] = True
         return self
 
@@ -359,10 +361,11 @@ class ReplanNLP:
             d2t = np.sum((tail[None] - pred[:, M + 1:]) ** 2, axis=2)
             opti.set_initial(o["slack_t"], np.maximum(need_k[:, None]**2 - d2t, 0.0) + 1e-4)
             opti.set_initial(opti.lam_g, o["lam0"])
-            try:
-                opti.solve_limited()
-            except RuntimeError:  # a failed solve (e.g. locally infeasible): read the last iterate
-                pass
+            with solve_boundary():  # Ctrl-C inside IPOPT stops the run here, not swallowed
+                try:
+                    opti.solve_limited()
+                except RuntimeError:  # a failed solve (e.g. locally infeasible): read the last iterate
+                    pass
             stats = opti.stats()
             status = stats.get("return_status", "")
             conv = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
