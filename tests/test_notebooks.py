@@ -7,8 +7,8 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
 MARKER = "NOTEBOOK CHECKS PASSED"
-# not converted yet: no checks in the last cell, and it looks for data/ up from its own folder
-NOT_CONVERTED = {"04_dynamic_avoidance.ipynb"}
+# notebooks not yet given a last cell of checks (none now)
+NOT_CONVERTED: set[str] = set()
 
 
 def _stream_text(cell) -> str:

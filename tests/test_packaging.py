@@ -96,7 +96,8 @@ def _toolkit_imports(source: str) -> list[tuple[str, list[str]]]:
     return found
 
 
-@pytest.mark.parametrize("name", ["01_static_planning", "02_gradient_refinement", "03_wheel_profiles"])
+@pytest.mark.parametrize("name", ["01_static_planning", "02_gradient_refinement", "03_wheel_profiles",
+                                  "04_dynamic_avoidance"])
 def test_notebooks_import_only_from_toolkit(name):
     nb = json.loads((ROOT / "notebooks" / f"{name}.ipynb").read_text())
     code = "\n".join("".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "code")

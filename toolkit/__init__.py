@@ -34,6 +34,7 @@ _EXPORTS = {
     "run_encounters": "avoid.study", "encounter_table": "avoid.study", "STUDY_STRATEGIES": "avoid.study",
     "draw_scenario": "plot", "plot_paths": "plot", "plot_convergence": "plot", "plot_wheel_profile": "plot",
     "plot_avoidance": "avoid.plot", "plot_snapshots": "avoid.plot",
+    "avoidance_animation": "avoid.animate", "write_animation": "avoid.animate",
 }
 
 # polygons and maps (issue 13)

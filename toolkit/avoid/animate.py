@@ -20,7 +20,7 @@ from ..plot import draw_scenario
 from ..scenario import Scenario
 from .types import AvoidanceRun
 
-__all__ = ["animation", "write_animation", "decision_at"]
+__all__ = ["avoidance_animation", "write_animation", "decision_at"]
 
 
 def decision_at(run: AvoidanceRun, t_s: float) -> str:
@@ -41,7 +41,7 @@ def _plan_at(run: AvoidanceRun, t_s: float) -> np.ndarray:
     return plan
 
 
-def animation(run: AvoidanceRun, scenario: Scenario, *, step: int = 1, fps: float | None = None, ax=None):
+def avoidance_animation(run: AvoidanceRun, scenario: Scenario, *, step: int = 1, fps: float | None = None, ax=None):
     """A FuncAnimation of ``run`` (one frame every ``step`` samples; ``fps`` default real time)."""
     import matplotlib.pyplot as plt  # lazy: matplotlib is an extra; the backend is matplotlib's choice
     from matplotlib.animation import FuncAnimation
@@ -111,7 +111,7 @@ def write_animation(run: AvoidanceRun, scenario: Scenario, path: str | os.PathLi
     p = run.profile
     Ts = float(p.t_s[1] - p.t_s[0]) if len(p.t_s) > 1 else 0.2
     fps = 1.0 / (Ts * max(1, int(step)))
-    anim = animation(run, scenario, step=step, fps=fps, ax=ax)
+    anim = avoidance_animation(run, scenario, step=step, fps=fps, ax=ax)
     try:
         if ext == ".gif":
             anim.save(path, writer=mpl_animation.PillowWriter(fps=fps))

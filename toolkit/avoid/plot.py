@@ -27,7 +27,7 @@ def plot_avoidance(run: AvoidanceRun, scenario: Scenario, path: str | os.PathLik
                    title: str | None = None, axes=None):
     """Paths with obstacle tracks, distance over time, wheel speeds; save to ``path`` if given.
 
-    Returns the figure (or the axes' figure when ``axes``, three axes, are given).
+    ``axes``: three axes (map, distance, wheel speeds) to draw on. Returns those three axes.
     """
     from matplotlib.patches import Circle as CirclePatch
 
@@ -103,14 +103,15 @@ def plot_avoidance(run: AvoidanceRun, scenario: Scenario, path: str | os.PathLik
                  f"{s['nominal_duration_s']:.1f} s | {acts or 'no action'}", fontsize=9)
     if path is not None:
         save_figure(fig, path)
-    return fig
+    return ax_map, ax_d, ax_v
 
 
 def plot_snapshots(run: AvoidanceRun, scenario: Scenario, times=None, path: str | os.PathLike | None = None,
-                   zoom_m: float | None = 2.0):
+                   zoom_m: float | None = 2.0, axes=None):
     """A strip of snapshots (robot with its N circle, obstacles, paths so far) at ``times``
     (default: 5 times around the closest approach); ``zoom_m``: half-width of the view
-    around the closest approach (None: whole map)."""
+    around the closest approach (None: whole map). ``axes``: one axis per time to draw on.
+    Returns the axes."""
     from matplotlib.patches import Circle as CirclePatch
 
     import matplotlib.pyplot as plt  # lazy: matplotlib is an extra; the backend is matplotlib's choice
@@ -120,8 +121,10 @@ def plot_snapshots(run: AvoidanceRun, scenario: Scenario, times=None, path: str 
     if times is None:
         times = t_c + np.array([-4.0, -2.0, 0.0, 2.0, 4.0])
     times = [float(np.clip(t, 0, run.profile.duration_s)) for t in times]
-    fig, axes = plt.subplots(1, len(times), figsize=(3.0 * len(times), 3.3))
+    if axes is None:
+        _, axes = plt.subplots(1, len(times), figsize=(3.0 * len(times), 3.3))
     axes = np.atleast_1d(axes)
+    fig = axes[0].figure
     t_f = run.distance_t_s
     xy = run.executed_path_m
     centre = xy[int(np.argmin(np.abs(t_f - t_c)))]
@@ -140,12 +143,12 @@ def plot_snapshots(run: AvoidanceRun, scenario: Scenario, times=None, path: str 
             ax.set_xlim(centre[0] - zoom_m, centre[0] + zoom_m)
             ax.set_ylim(centre[1] - zoom_m, centre[1] + zoom_m)
         ax.set_title(f"t = {t:.1f} s", fontsize=9)
-        ax.set_xlabel("")
-        ax.set_ylabel("")
+        ax.set_xlabel("x (m)", fontsize=8)
+        ax.set_ylabel("y (m)" if ax is axes[0] else "", fontsize=8)
         ax.tick_params(labelsize=7)
         if ax.get_legend():
             ax.get_legend().remove()
     fig.tight_layout()
     if path is not None:
         save_figure(fig, path)
-    return fig
+    return axes
