@@ -56,7 +56,8 @@ MEDIAN_TARGET, WORST_TARGET, WALL_TARGET_S = 1.0005, 1.01, 0.3
 
 def bench_scenes(n_random: int):
     """[(group, scenario)]: bundled files with static obstacles, then the random scenes."""
-    out = [("bundled", load_scenario(p)) for p in sorted((ROOT / "data").glob("*.json"))]
+    out = [("bundled", sc) for sc in (load_scenario(p) for p in sorted((ROOT / "data").glob("*.json")))
+           if sc.polygon_set is None]  # the planners here plan among circles; maps come with issue 13
     out += [("random", s.scenario) for s in random_scenes(n_random, obstacle_cycle=OBSTACLE_CYCLE)]
     return out
 

@@ -102,3 +102,18 @@ def test_too_many_corners_is_refused_up_front(monkeypatch):
     monkeypatch.setattr(em, "MAX_CANDIDATES", 1000)
     with pytest.raises(InputError, match="candidate tangents"):
         exact_map_path(load_scenario(DATA / "office.json"))  # 88 corners: 15664 candidates
+
+
+def test_exact_shortest_path_dispatches_to_the_map_solver_and_the_cli_certifies_it(tmp_path):
+    from toolkit import bundled_path, exact_shortest_path, load_scenario
+    from toolkit.cli import main
+    from toolkit.exact_maps import exact_map_path
+
+    sc = load_scenario(bundled_path("polygon_room"))
+    assert exact_shortest_path(sc).length_m == exact_map_path(sc).length_m
+    out = tmp_path / "ex.json"
+    assert main(["exact", "polygon_room", "--out", str(out)]) == 0  # it was exit 1 (circles-only solver)
+    import json
+
+    data = json.loads(out.read_text())
+    assert data["valid"] and abs(data["length_m"] - exact_map_path(sc).length_m) < 1e-12

@@ -562,7 +562,9 @@ def exact_shortest_path(scenario: Scenario, *, arc_step_rad: float = 0.01,
     Returns
     -------
     ExactPath
-        ``length_m`` analytic optimum, ``path_m`` certified dense polyline.
+        ``length_m`` analytic optimum, ``path_m`` certified dense polyline (an
+        :class:`toolkit.exact_maps.ExactMapPath` with the same fields when the scenario
+        has polygons or a map).
 
     Raises
     ------
@@ -580,6 +582,10 @@ def exact_shortest_path(scenario: Scenario, *, arc_step_rad: float = 0.01,
     if isinstance(min_points, bool) or not isinstance(min_points, int) or min_points < 2:
         raise InputError(f"min_points: must be an integer >= 2, got {min_points!r}")
     check_endpoints(scenario)  # also refuses start == goal (nothing to plan)
+    if scenario.polygon_set is not None:  # polygons or a map: the tangent graph over their corners too
+        from .exact_maps import exact_map_path  # imports this module: loaded on demand
+
+        return exact_map_path(scenario, arc_step_rad=arc_step_rad, min_points=min_points)
     t_begin = time.perf_counter()
     s = np.asarray(scenario.start_m, float)
     g = np.asarray(scenario.goal_m, float)
