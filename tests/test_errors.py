@@ -5,6 +5,7 @@ import os
 import signal
 import stat
 import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -364,3 +365,21 @@ def test_profile_csv_reader_rejects_non_finite(tmp_path):
     f.write_text(PROFILE_CSV_HEADER + "\n" + ",".join(["0"] * 10) + "\n" + ",".join(["0.2"] + ["nan"] * 9) + "\n")
     with pytest.raises(InputError, match="line 3: not a finite number"):
         read_profile_csv(f)
+
+
+@pytest.mark.parametrize("argv", [
+    ["profile", "{s}", "--csv", "{s}"],
+    ["profile", "{s}", "--from", "{r}", "--csv", "{r}"],
+    ["avoid", "{s}", "--out", "{s}"],
+    ["exact", "{s}", "--out", "{s}"],
+])
+def test_an_output_never_overwrites_an_input(tmp_path, capsys, argv):
+    scen = tmp_path / "s.json"
+    scen.write_text((Path(__file__).resolve().parent.parent / SPARSE).read_text())
+    res = tmp_path / "r.json"
+    assert main(["exact", str(scen), "--out", str(res)]) == 0
+    before = scen.read_bytes(), res.read_bytes()
+    capsys.readouterr()
+    assert main([a.format(s=scen, r=res) for a in argv]) == 2
+    assert "would overwrite the input" in one_line(capsys.readouterr().err)
+    assert (scen.read_bytes(), res.read_bytes()) == before

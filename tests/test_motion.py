@@ -90,3 +90,41 @@ def test_nan_never_passes():
     bad = type(arcs)(arcs.poses.copy(), arcs.v_mps, arcs.omega_radps, arcs.dt_s)
     bad.poses[1, 0] = np.nan
     assert not certify_motion(bad, scen, check_goal=False).valid
+
+
+def test_motion_between_samples_is_caught_against_polygons():
+    # The quarter circle of test_motion_between_samples_is_caught, with a small square
+    # centred on its bulge: both samples and the chord are far from it, the arc goes through it.
+    D, v = 0.4, 0.5
+    w = v / 1.0
+    vr, vl = v + w * D / 2, v - w * D / 2
+    dt = (math.pi / 2) / w
+    bx, by, h = math.sin(math.pi / 4), 1 - math.cos(math.pi / 4), 0.03
+    scen = scenario_from_dict({"bounds": {"x": [-10, 10], "y": [-10, 10]}, "start": [0, 0], "goal": [1, 1],
+                               "obstacles": [], "polygons": [{"vertices": [[bx - h, by - h], [bx + h, by - h],
+                                                                          [bx + h, by + h], [bx - h, by + h]]}]})
+    arcs = arcs_from_commands((0.0, 0.0, 0.0), [vr], [vl], dt, D)
+    cert = certify_motion(arcs, scen)
+    assert not cert.valid and "polygon 0" in cert.reason
+    # the deepest point of the arc inside the square is its centre, 0.03 m from every edge
+    assert cert.polygon_clearance_m == pytest.approx(-h, abs=2e-5)
+    assert cert.min_clearance_m == cert.polygon_clearance_m
+
+
+def test_near_straight_long_arc_is_not_over_reported():
+    # R = v/omega ~ 3e11 m: the circle formula would cancel catastrophically (review finding).
+    v, omega, dt = 1.0, 3.52e-12, 50.0
+    arcs = type(arcs_from_commands((0, 0, 0), [1.0], [1.0], 1.0, 0.4))(
+        np.array([[0.0, 0.0, 0.3], [0.0, 0.0, 0.0]]), np.array([v]), np.array([omega]), np.array([dt]))
+    # the end pose, in closed form
+    th1 = 0.3 + omega * dt
+    end = (v / omega * (math.sin(th1) - math.sin(0.3)), -v / omega * (math.cos(th1) - math.cos(0.3)), th1)
+    arcs.poses[1] = end
+    q = np.array([[25.0, 0.3]])
+    # dense points by the chord form p0 + v s sinc(w s / 2) (cos, sin)(th + w s / 2): no cancellation
+    s = np.linspace(0.0, dt, 200001)
+    half = omega * s / 2
+    chord = v * s * np.sinc(half / np.pi)
+    dense = np.stack([chord * np.cos(0.3 + half), chord * np.sin(0.3 + half)], axis=1)
+    true = np.sqrt(((dense - q) ** 2).sum(-1)).min()
+    assert arc_point_distance(arcs, q)[0, 0] <= true + 1e-9

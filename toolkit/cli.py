@@ -612,6 +612,12 @@ def _check_outputs(args) -> None:
             if real in seen:
                 raise UsageError(f"--{name} and --{seen[real]} name the same file: {value}")
             seen[real] = name
+    inputs = [getattr(args, "scenario", None), *(getattr(args, "scenarios", None) or []),
+              getattr(args, "from_result", None), getattr(args, "observations", None)]
+    for value in filter(None, inputs):  # an output must never replace what the command reads
+        real = os.path.realpath(value)
+        if real in seen and os.path.isfile(real):
+            raise UsageError(f"--{seen[real]} would overwrite the input file {value}")
 
 
 class _Terminated(BaseException):

@@ -198,6 +198,15 @@ def integrate_arcs(pose0, v_right, v_left, dt, wheel_base_m: float) -> np.ndarra
     return _arcs_body(p0, v, omega, d)
 
 
+def integrate_body_arcs(pose0, v_mps, omega_radps, dt_s) -> np.ndarray:
+    """:func:`integrate_arcs` from body commands: ``v`` (m/s) and ``omega`` (rad/s) held
+    over steps ``dt_s``; returns (N + 1, 3) poses, the first being ``pose0``."""
+    p0 = np.asarray(pose0, dtype=float).reshape(3)
+    v = np.atleast_1d(np.asarray(v_mps, dtype=float))
+    return _arcs_body(p0, v, np.atleast_1d(np.asarray(omega_radps, dtype=float)),
+                      np.broadcast_to(np.asarray(dt_s, dtype=float), v.shape))
+
+
 def _arcs_body(p0: np.ndarray, v: np.ndarray, omega: np.ndarray, d: np.ndarray) -> np.ndarray:
     """Exact arcs from body commands (see :func:`integrate_arcs`)."""
     dth = omega * d

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .geometry import CERT_TOL_M
-from .kinematics import integrate_arcs, wheel_to_body_speeds
+from .kinematics import integrate_arcs, integrate_body_arcs, wheel_to_body_speeds
 from .scenario import Scenario
 
 __all__ = ["MotionCertificate", "Arcs", "arcs_from_commands", "arc_point_distance", "certify_motion",
@@ -27,8 +27,16 @@ __all__ = ["MotionCertificate", "Arcs", "arcs_from_commands", "arc_point_distanc
 GOAL_TOL_M = 0.01
 
 #: An arc whose sagitta is below this (m) is measured as its chord, and the sagitta is
-#: subtracted from its clearance: the circle formula loses precision as ``v/omega`` grows.
-_STRAIGHT_SAGITTA_M = 1e-9
+#: subtracted from its clearance: the circle formula ``| |Q - C| - R |`` cancels
+#: catastrophically as ``R = v/omega`` grows (an error of about R * 2e-16).
+_STRAIGHT_SAGITTA_M = 1e-6
+
+#: Against polygons and map cells each arc is cut into pieces whose sagitta is at most
+#: this (m); the pieces' chords are certified exactly and the sagitta subtracted.
+_POLYGON_SAGITTA_M = 1e-5
+
+#: At most this many pieces per interval (a safeguard; the sagitta bound still holds, larger).
+_MAX_PIECES = 4096
 
 #: Pairs (interval x obstacle) per chunk of the vectorised distance: bounds memory.
 _CHUNK_PAIRS = 1 << 20
@@ -139,9 +147,13 @@ def _arc_extent(arcs: Arcs) -> tuple[np.ndarray, np.ndarray]:
 class MotionCertificate:
     """Result of :func:`certify_motion`; every length in m, times in s.
 
-    ``min_clearance_m``: smallest (distance to centre - radius - clearance) over the whole
-    continuous motion and every static obstacle (+inf with none), negative inside.
-    ``worst_obstacle`` / ``worst_t_s``: where that happens. ``bounds_margin_m``: how far
+    ``min_clearance_m``: smallest clearance over the whole continuous motion and every
+    static obstacle (circles: distance to centre - radius - clearance; polygons and map
+    cells: signed distance - clearance), +inf with none, negative inside.
+    ``worst_obstacle`` / ``worst_t_s``: the circle and time where that happens (None when
+    the nearest obstacle is a polygon or a map cell).
+    ``polygon_clearance_m``: the same against polygons and occupied or unknown map cells
+    (+inf with none; a lower bound within 10 um of the exact value). ``bounds_margin_m``: how far
     the motion stays inside the bounds (negative outside). ``goal_error_m``: final
     position to goal. ``valid`` needs all three within tolerance and every number finite.
     """
@@ -153,6 +165,7 @@ class MotionCertificate:
     bounds_margin_m: float
     goal_error_m: float
     reason: str = ""
+    polygon_clearance_m: float = math.inf
 
     def to_dict(self) -> dict:
         def num(x):
@@ -161,7 +174,7 @@ class MotionCertificate:
         return {"valid": self.valid, "min_clearance_m": num(self.min_clearance_m),
                 "worst_obstacle": self.worst_obstacle, "worst_t_s": num(self.worst_t_s),
                 "bounds_margin_m": num(self.bounds_margin_m), "goal_error_m": num(self.goal_error_m),
-                "reason": self.reason}
+                "polygon_clearance_m": num(self.polygon_clearance_m), "reason": self.reason}
 
 
 def _static_clearance(arcs: Arcs, scenario: Scenario) -> tuple[float, int | None, int | None]:
@@ -189,6 +202,27 @@ def _static_clearance(arcs: Arcs, scenario: Scenario) -> tuple[float, int | None
     return float(gaps[k]), int(cols[k]), int(rows[k])
 
 
+def _polygon_clearance(arcs: Arcs, scenario: Scenario) -> tuple[float, int | None]:
+    """A lower bound (within ``_POLYGON_SAGITTA_M``) on the clearance from polygons and map
+    cells over the whole motion, and the obstacle attaining it (None without any)."""
+    if scenario.polygon_set is None or not len(arcs.v_mps):
+        return math.inf, None
+    from .polygons import certify_polygons
+
+    bend = arcs.length_m * np.abs(arcs.sweep_rad) / 8.0  # sagitta of the whole interval (small-angle bound)
+    pieces = np.clip(np.ceil(np.sqrt(bend / _POLYGON_SAGITTA_M)), 1, _MAX_PIECES).astype(int)
+    sweep = np.abs(arcs.sweep_rad) / pieces
+    pieces = np.where(sweep > 0.5, np.minimum(np.ceil(np.abs(arcs.sweep_rad) / 0.5), _MAX_PIECES), pieces).astype(int)
+    piece_sagitta = float(np.max(arcs.length_m / pieces * np.abs(arcs.sweep_rad / pieces) / 8.0))
+    dense = integrate_body_arcs(arcs.poses[0], np.repeat(arcs.v_mps, pieces), np.repeat(arcs.omega_radps, pieces),
+                                np.repeat(arcs.dt_s / pieces, pieces))
+    # the pieces restart from the integrated poses, so re-anchor them on the exact sample poses
+    starts = np.concatenate([[0], np.cumsum(pieces)])
+    dense[starts] = arcs.poses
+    cert = certify_polygons(dense[:, :2], scenario.polygon_set, scenario.clearance_m)
+    return float(cert.min_clearance_m) - piece_sagitta, cert.closest_polygon
+
+
 def certify_motion(arcs: Arcs, scenario: Scenario, *, t0_s: float = 0.0, goal_tol_m: float = GOAL_TOL_M,
                    tol_m: float = CERT_TOL_M, check_goal: bool = True) -> MotionCertificate:
     """Certify the continuous executed motion ``arcs`` against ``scenario``'s static world.
@@ -210,7 +244,11 @@ def certify_motion(arcs: Arcs, scenario: Scenario, *, t0_s: float = 0.0, goal_to
         p = arcs.poses[:, :2]
         margin = float(min((p - scenario.lower_m).min(), (scenario.upper_m - p).min()))
     goal_err = float(np.hypot(*(arcs.poses[-1, :2] - scenario.goal_m)))
+    poly_clear, poly_k = _polygon_clearance(arcs, scenario)
     reasons = []
+    if poly_clear < -tol_m:
+        what = f"polygon {poly_k}" if poly_k is not None and poly_k < len(scenario.polygons) else "an occupied map cell"
+        reasons.append(f"the executed motion comes within the clearance of {what} by {-poly_clear:.3g} m")
     if clear < -tol_m:
         reasons.append(f"the executed motion enters obstacle {worst}'s clearance by {-clear:.3g} m "
                        f"at t = {worst_t:.2f} s")
@@ -218,6 +256,8 @@ def certify_motion(arcs: Arcs, scenario: Scenario, *, t0_s: float = 0.0, goal_to
         reasons.append(f"the executed motion leaves the bounds by {-margin:.3g} m")
     if check_goal and not goal_err <= goal_tol_m:
         reasons.append(f"the executed motion ends {goal_err:.3g} m from the goal (tolerance {goal_tol_m:g} m)")
-    if not all(math.isfinite(x) or x == math.inf for x in (clear, margin, goal_err)):
+    if not all(math.isfinite(x) or x == math.inf for x in (clear, margin, goal_err, poly_clear)):
         reasons.append("the certificate has non-finite values")
-    return MotionCertificate(not reasons, clear, worst, worst_t, margin, goal_err, "; ".join(reasons))
+    if poly_clear < clear:  # the nearest static obstacle is a polygon or a map cell
+        clear, worst, worst_t = poly_clear, None, None
+    return MotionCertificate(not reasons, clear, worst, worst_t, margin, goal_err, "; ".join(reasons), poly_clear)
