@@ -383,3 +383,18 @@ def test_an_output_never_overwrites_an_input(tmp_path, capsys, argv):
     assert main([a.format(s=scen, r=res) for a in argv]) == 2
     assert "would overwrite the input" in one_line(capsys.readouterr().err)
     assert (scen.read_bytes(), res.read_bytes()) == before
+
+
+def test_closed_stdout_is_a_clean_exit_2_for_data_and_quiet_for_messages(tmp_path):
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parent.parent
+    env = dict(os.environ, PYTHONPATH=str(root))
+    for argv, code in ((["exact", SPARSE, "--out", "-"], 2), (["exact", SPARSE], 0)):
+        r = subprocess.run([sys.executable, "-m", "toolkit", *argv], cwd=root, env=env, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.PIPE, text=True, preexec_fn=lambda: os.close(1))
+        assert r.returncode == code, r.stderr
+        assert "Traceback" not in r.stderr and "internal error" not in r.stderr
+        if code == 2:
+            assert one_line(r.stderr) == "path-toolkit exact: --out -: standard output is closed; give a file"

@@ -603,21 +603,23 @@ def _check_outputs(args) -> None:
     for name in _OUTPUT_OPTIONS:
         value = getattr(args, name, None)
         check_output(value, f"--{name}")
+        if value == "-" and getattr(sys.stdout, "unfiltered", sys.stdout) is None:
+            raise UsageError(f"path-toolkit {args.command}: --{name} -: standard output is closed; give a file")
         if value == "-" and "-" in seen:
-            raise UsageError(f"--{name} and --{seen['-']} both write to stdout (-); give one of them a file")
+            raise UsageError(f"path-toolkit {args.command}: --{name} and --{seen['-']} both write to stdout (-); give one of them a file")
         if value == "-":
             seen["-"] = name
         elif value is not None:
             real = os.path.realpath(value)
             if real in seen:
-                raise UsageError(f"--{name} and --{seen[real]} name the same file: {value}")
+                raise UsageError(f"path-toolkit {args.command}: --{name} and --{seen[real]} name the same file: {value}")
             seen[real] = name
     inputs = [getattr(args, "scenario", None), *(getattr(args, "scenarios", None) or []),
               getattr(args, "from_result", None), getattr(args, "observations", None)]
     for value in filter(None, inputs):  # an output must never replace what the command reads
         real = os.path.realpath(value)
         if real in seen and os.path.isfile(real):
-            raise UsageError(f"--{seen[real]} would overwrite the input file {value}")
+            raise UsageError(f"path-toolkit {args.command}: --{seen[real]} would overwrite the input file {value}")
 
 
 class _Terminated(BaseException):
@@ -644,8 +646,14 @@ class _SafeText:
     def write(self, text: str) -> int:
         from ._checks import safe_text
 
+        if self._stream is None:  # the stream was closed by the caller (`>&-`): messages go nowhere
+            return len(text)
         lines = text.split("\n")
         return self._stream.write("\n".join(safe_text(ln.replace("\t", " "), limit=1 << 30) for ln in lines))
+
+    def flush(self) -> None:
+        if self._stream is not None:
+            self._stream.flush()
 
     def __getattr__(self, name):
         return getattr(self._stream, name)

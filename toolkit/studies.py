@@ -360,6 +360,15 @@ def _kill_pool(executor: ProcessPoolExecutor) -> None:
             pass
 
 
+def _quiet_pool_manager(previous):
+    """A thread excepthook that drops what the pool's manager thread raises while the
+    workers we just killed go away (expected, not a bug: no traceback on Ctrl-C/SIGTERM)."""
+    def hook(args):
+        if type(args.thread).__name__ != "_ExecutorManagerThread":
+            previous(args)
+    return hook
+
+
 def _execute(tasks: list[StudyTask], executor: Executor | None, workers: int | None,
              on_row: Callable[[int, dict], None]) -> None:
     """Run ``tasks``, calling ``on_row(index, row)`` as each finishes.
@@ -374,6 +383,7 @@ def _execute(tasks: list[StudyTask], executor: Executor | None, workers: int | N
         executor = ProcessPoolExecutor(max_workers=_pool_size(workers, len(tasks)), initializer=_worker_init)
     futures = {}
     broken = None
+    hook = threading.excepthook
     try:
         futures = {executor.submit(run_task, t): i for i, t in enumerate(tasks)}
         for fut in as_completed(futures):
@@ -387,11 +397,13 @@ def _execute(tasks: list[StudyTask], executor: Executor | None, workers: int | N
         for f in futures:
             f.cancel()
         if own:
+            threading.excepthook = _quiet_pool_manager(hook)
             _kill_pool(executor)
         raise
     finally:
         if own:
             executor.shutdown(wait=True, cancel_futures=True)
+        threading.excepthook = hook
     if broken is not None:
         raise WorkerDied("a worker process died (killed by a signal or out of memory)") from broken
 
