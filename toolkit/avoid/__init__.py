@@ -16,28 +16,6 @@
 * :mod:`~toolkit.avoid.study`: seeded encounter studies.
 * :mod:`~toolkit.avoid.plot`: figures.
 
-The names below load lazily (the solvers are heavy).
+The public names are exported from :mod:`toolkit`, the one import surface; import the
+rest from their modules (``from toolkit.avoid.types import Trajectory``).
 """
-from __future__ import annotations
-
-from importlib import import_module
-
-_EXPORTS = {
-    "Trajectory": "types", "Observation": "types", "Option": "types", "AvoidanceSettings": "types",
-    "RobotState": "types", "DecisionContext": "types", "AvoidanceRun": "types", "STRATEGIES": "types",
-    "ACTIONS": "types", "nominal_trajectory": "nominal", "ObstacleTracker": "estimate",
-    "predict_clearance": "monitor", "observe": "monitor", "robot_radius": "monitor",
-    "contact_distance": "monitor", "verify_plan": "monitor", "decide": "decision",
-    "WheelJerkFilter": "filter", "AvoidanceController": "controller", "Command": "controller",
-    "run_avoidance": "simulator", "random_encounter": "study", "plot_avoidance": "plot",
-    "plot_snapshots": "plot",
-}
-
-
-def __getattr__(name: str):
-    if name in _EXPORTS:
-        return getattr(import_module(f"{__name__}.{_EXPORTS[name]}"), name)
-    raise AttributeError(f"module 'toolkit.avoid' has no attribute {name!r}")
-
-
-__all__ = sorted(_EXPORTS)

@@ -72,7 +72,7 @@ __all__ = ["RescaleQP", "QPSolution", "conflict_intervals", "conflict_zones", "w
 def conflict_intervals(points: np.ndarray, obs, need_m: float, t_lo: float, t_hi: float):
     """Time intervals during which each predicted obstacle is within ``need_m`` of each point.
 
-    ``points`` (n, 2); ``obs`` an :class:`toolkit.avoid.Observation` (constant-velocity
+    ``points`` (n, 2); ``obs`` an :class:`toolkit.avoid.types.Observation` (constant-velocity
     prediction). Returns ``(t_in, t_out)``, each ``(K, n)``, clipped to ``[t_lo, t_hi]``;
     NaN where there is no conflict in that span.
     """
