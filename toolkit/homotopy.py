@@ -12,7 +12,24 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["swept_angles", "winding_signatures"]
+__all__ = ["swept_angles", "winding_signatures", "signature_points_m"]
+
+
+def signature_points_m(scenario) -> np.ndarray:
+    """Points the signatures wind round: (K, 2), m.
+
+    The circle centres, then one interior point per polygon
+    (:func:`toolkit.polygons.interior_point`) and one cell centre per connected piece
+    of a map's obstacle cells. A circle-only scene gives its centres unchanged.
+    """
+    pts = [np.asarray(scenario.centers_m, dtype=float).reshape(-1, 2)]
+    if scenario.polygons:
+        from .polygons import interior_point
+
+        pts.append(np.array([interior_point(p) for p in scenario.polygons]))
+    if scenario.occupancy_grid is not None:
+        pts.append(scenario.occupancy_grid.component_points_m)
+    return pts[0] if len(pts) == 1 else np.concatenate(pts)
 
 
 def swept_angles(paths_m: np.ndarray, centers_m: np.ndarray) -> np.ndarray:

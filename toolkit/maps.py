@@ -95,6 +95,18 @@ class OccupancyGrid:
         return grid_edges(self)
 
     @cached_property
+    def component_points_m(self) -> np.ndarray:
+        """The centre of one cell of each 8-connected piece of obstacle cells: (n, 2), m."""
+        from scipy import ndimage
+
+        labels, n = ndimage.label(self.cells, structure=np.ones((3, 3), dtype=int))
+        flat = labels.ravel()
+        nz = np.flatnonzero(flat)
+        _, first = np.unique(flat[nz], return_index=True)
+        row, col = np.divmod(nz[first], self.cells.shape[1])
+        return (np.column_stack([col, row]) + 0.5) * self.resolution_m + self.origin_m
+
+    @cached_property
     def polygons(self) -> tuple[Polygon, ...]:
         """The obstacle region as merged polygons (see :func:`grid_polygons`)."""
         return grid_polygons(self)

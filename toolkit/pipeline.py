@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .geometry import certify, segment_point_distance
-from .homotopy import winding_signatures
+from .homotopy import signature_points_m, winding_signatures
 from .refinement import RefineResult, refine
 from .scenario import Scenario
 
@@ -141,7 +141,7 @@ def class_candidates(cost, evaluated, settings: PipelineSettings, first_x: np.nd
     order = np.argsort(f, kind="stable")
     X = X[order]
     paths = cost.paths(X)[:, ::settings.signature_stride]
-    sig = winding_signatures(paths, sc.start_m, sc.goal_m, sc.centers_m)
+    sig = winding_signatures(paths, sc.start_m, sc.goal_m, signature_points_m(sc))
     _, first = np.unique(sig, axis=0, return_index=True)
     first = np.sort(first)  # classes in the order of their best candidate
     return [X[i] for i in first[:max(settings.n_classes, 1)]], len(first)

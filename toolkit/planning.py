@@ -46,11 +46,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .geometry import Certificate, certify, path_length
+from .geometry import CERT_TOL_M, Certificate, certify, path_length
 from .optimizers import OptimizeResult, get_optimizer
 from .paths import spline_paths
 from .errors import InputError
 from .pipeline import PipelineSettings
+from .polygons import (EdgeGrid, certify_polygons, crossing_depths, edge_grid, point_signed_distance,
+                       segment_violations)
 from .scenario import Scenario
 
 __all__ = ["PathCost", "PlanResult", "plan", "FORMULATIONS", "free_space_init"]
@@ -59,6 +61,8 @@ FORMULATIONS = ("penalty", "deb", "paper")
 _DEFAULT_BETA = {"penalty": 10.0, "deb": 100.0, "paper": 100.0}
 #: segments per block of the coarse distance filter (even; see PathCost.violations)
 _BLOCK = 8
+#: most cells of the polygons' raster index (toolkit.polygons.EdgeGrid) of the population cost
+GRID_MAX_CELLS = 250_000
 
 
 @dataclass(frozen=True)
@@ -129,7 +133,8 @@ class PathCost:
         """Worst relative violation (P,) of paths in the (2, P, S) layout; 0 when feasible.
 
         max over obstacles of 1 - d / R (d the exact distance from the polyline to
-        the centre, R the inflated radius), and :meth:`out_of_box`.
+        the centre, R the inflated radius), :meth:`out_of_box`, and for polygons and
+        map cells the worst segment violation over the clearance.
         """
         return self.violations(xy)[0]
 
@@ -142,8 +147,52 @@ class PathCost:
         circle: a segment of length h whose nearer end is at distance d_a from the
         centre stays at least sqrt(d_a^2 - h^2/4) away. ``segments``: the squared
         lengths and lengths of the polylines' segments, each (P, S - 1), if the
-        caller has them.
+        caller has them. Polygons and map cells add, per crossing (a run of
+        segments within the clearance), the deepest violation in m
+        (:func:`toolkit.polygons.segment_violations`, :func:`~toolkit.polygons.crossing_depths`).
         """
+        worst, total = self._circle_violations(xy, segments)
+        if self.scenario.polygon_set is None:
+            return worst, total
+        v = self.polygon_segment_violations(xy)
+        return np.maximum(worst, v.max(axis=(0, 2)) / self._polygon_scale_m), total + crossing_depths(v)
+
+    @property
+    def _edge_grid(self) -> EdgeGrid:
+        """The polygons' raster index: cells of half the clearance, at most
+        :data:`GRID_MAX_CELLS` of them (cached per scenario)."""
+        obst = self.scenario.polygon_set
+        x0, x1, y0, y1 = obst.extent_m
+        cell = max(0.5 * self.scenario.clearance_m, float(np.sqrt((x1 - x0) * (y1 - y0) / GRID_MAX_CELLS)), 1e-6)
+        return edge_grid(obst, self.scenario.clearance_m, cell)
+
+    @property
+    def _polygon_scale_m(self) -> float:
+        """Length (m) a polygon violation is divided by to be relative: the clearance, or
+        1 % of the bounds' diagonal when the clearance is smaller."""
+        xmin, xmax, ymin, ymax = self.scenario.bounds_m
+        return max(self.scenario.clearance_m, 0.01 * float(np.hypot(xmax - xmin, ymax - ymin)))
+
+    def polygon_segment_violations(self, xy: np.ndarray) -> np.ndarray:
+        """:func:`toolkit.polygons.segment_violations` of paths in the (2, P, S) layout: (K, P, S - 1), m.
+
+        An entry within the certificate's tolerance counts as clear. With a clearance
+        not above that tolerance a segment can cross a corner at distance 0, so the
+        candidates that look clear are certified one by one (slow; such scenes are rare).
+        """
+        s = self.scenario
+        paths = np.stack([xy[0], xy[1]], axis=-1)
+        v = segment_violations(paths, s.polygon_set, s.clearance_m, grid=self._edge_grid)
+        v = np.where(v > CERT_TOL_M, v, 0.0)
+        if s.clearance_m <= CERT_TOL_M:
+            for p in np.flatnonzero(v.max(axis=(0, 2)) == 0.0):
+                cert = certify_polygons(paths[p], s.polygon_set, s.clearance_m, tol_m=CERT_TOL_M)
+                if not cert.valid:
+                    v[cert.closest_polygon, p, cert.closest_segment] = -cert.min_clearance_m
+        return v
+
+    def _circle_violations(self, xy: np.ndarray, segments=None) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`violations` of the circles and the bounds alone."""
         s = self.scenario
         px, py = xy[0], xy[1]
         ext = px.min(axis=1), px.max(axis=1), py.min(axis=1), py.max(axis=1)  # (P,) each
@@ -220,6 +269,15 @@ class PathCost:
 
     def mean_violation(self, xy: np.ndarray) -> np.ndarray:
         """Mean over samples and obstacles of max(1 - d / R, 0), (P,): the paper's V."""
+        s = self.scenario
+        if s.polygon_set is not None:  # polygons: segments' relative violations, averaged in with the circles'
+            v = self.polygon_segment_violations(xy) / self._polygon_scale_m
+            k_c = len(s.obstacles)
+            circles = self._circle_mean_violation(xy) * k_c if k_c else 0.0
+            return (circles + v.mean(axis=2).sum(axis=0)) / (k_c + len(v))
+        return self._circle_mean_violation(xy)
+
+    def _circle_mean_violation(self, xy: np.ndarray) -> np.ndarray:
         s = self.scenario
         if not len(s.obstacles):
             return np.zeros(xy.shape[1])
@@ -298,6 +356,16 @@ def free_space_init(scenario: Scenario, n_points: int):
             c, R = scenario.centers_m, scenario.inflated_radii_m
             for _ in range(20):
                 inside = np.any(np.hypot(pts[:, 0, None] - c[:, 0], pts[:, 1, None] - c[:, 1]) < R, axis=1)
+                if not inside.any():
+                    break
+                pts[inside] = rng.uniform(lo, hi, size=(int(inside.sum()), 2))
+        if scenario.polygon_set is not None:  # then out of the inflated polygons and map cells too
+            for _ in range(20):
+                inside = np.any(point_signed_distance(pts, scenario.polygon_set, cap_m=scenario.clearance_m)
+                                < scenario.clearance_m, axis=1)
+                if len(scenario.obstacles):
+                    c, R = scenario.centers_m, scenario.inflated_radii_m
+                    inside |= np.any(np.hypot(pts[:, 0, None] - c[:, 0], pts[:, 1, None] - c[:, 1]) < R, axis=1)
                 if not inside.any():
                     break
                 pts[inside] = rng.uniform(lo, hi, size=(int(inside.sum()), 2))
@@ -542,6 +610,33 @@ def _run_metaheuristic(scenario: Scenario, *, algorithm, seed, pop_size, max_ite
     return cost, archive, res, res.x, res.iterations_to_best
 
 
+def _polygon_stages(scenario, refined, report, none_feasible: bool, refine_options):
+    """The pipeline's ending in polygon and map scenes.
+
+    When the run has no collision-free candidate, or no refinement certified, the
+    grid route (:func:`toolkit.grid_route.grid_route`) is refined too and kept if
+    shorter (thin walls leave the swarm's penalty flat: module docstring there);
+    this replaces the re-runs with more control points. The answer is then solved
+    again with finer waypoints (:func:`toolkit.refinement.polish`).
+    """
+    from dataclasses import replace
+
+    from .grid_route import grid_route
+    from .refinement import polish, refine
+
+    if none_feasible or not refined.valid:
+        route = grid_route(scenario)
+        if route is not None:
+            r = refine(route, scenario, **dict(refine_options or {}))
+            report = replace(report, refinements=report.refinements + 1)
+            if r.refined and r.valid and (not refined.valid or r.length_m < refined.length_m):
+                refined, report = r, replace(report, source="route")
+    opts = {k: v for k, v in (refine_options or {}).items() if k in ("margin_m", "max_iter", "max_rounds")}
+    if refined.refined and refined.valid and not (refine_options or {}).get("max_turn_rad"):
+        refined = polish(refined, scenario, **opts)
+    return refined, report
+
+
 def _refine_pipeline(scenario, cost, archive, x, run, settings, refine_options):
     """:func:`toolkit.pipeline.refine_best`, re-running the optimizer with more control
     points while nothing is collision-free (``settings.grow_points``)."""
@@ -554,6 +649,9 @@ def _refine_pipeline(scenario, cost, archive, x, run, settings, refine_options):
                                    **dict(run, seed=seed, max_iter=settings.restart_iter, callback=None))
         evaluated += extra[1].evaluated
     refined, report = refine_best(cost, evaluated, x, scenario, settings, refine_options)
+    if scenario.polygon_set is not None:
+        refined, report = _polygon_stages(scenario, refined, report, archive.best_x is None, refine_options)
+        return refined, report
     for n_points in settings.grow_points:
         if refined.valid or archive.best_x is not None:
             break

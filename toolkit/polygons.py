@@ -24,6 +24,7 @@ has distance 0 to both and passes.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -40,6 +41,11 @@ __all__ = [
     "segment_signed_distance",
     "certify_polygons",
     "polygon_penetration",
+    "segment_violations",
+    "EdgeGrid",
+    "edge_grid",
+    "crossing_depths",
+    "interior_point",
     "segments_clear",
     "segment_segment_distance",
     "arc_segment_distance",
@@ -628,3 +634,231 @@ def polygon_penetration(paths_m: np.ndarray, obst: PolygonSet, clearance_m: floa
     n_paths, n_pts = paths.shape[:2]
     sd = point_signed_distance(paths.reshape(-1, 2), obst, cap_m=clearance_m).reshape(n_paths, n_pts, obst.n_owners)
     return np.maximum(clearance_m - sd.min(axis=1), 0.0).sum(axis=1)
+
+
+@dataclass(frozen=True, eq=False)
+class EdgeGrid:
+    """A raster index of a :class:`PolygonSet` for many short segments (the population cost).
+
+    Cells of ``cell_m`` over the edges' extent grown by ``reach_m``. ``ptr``/``edges``
+    (CSR): the edges within ``reach_m`` + half a cell diagonal of each cell's centre, so
+    every edge within ``reach_m`` of a point is listed at the point's cell.
+    ``touched``: cells whose square may meet the boundary (centre within half a diagonal
+    of an edge); ``inside`` (K, rows, cols): each owner's even-odd side at the cell
+    centres, exact for the whole of every untouched cell (no boundary crosses it).
+    Outside the raster no edge is within ``reach_m`` and no obstacle is there.
+    """
+
+    obst: PolygonSet
+    reach_m: float
+    cell_m: float
+    origin_m: np.ndarray
+    shape: tuple[int, int]
+    ptr: np.ndarray
+    edges: np.ndarray
+    touched: np.ndarray
+    inside: np.ndarray
+
+    @classmethod
+    def build(cls, obst: PolygonSet, reach_m: float, cell_m: float) -> "EdgeGrid":
+        x0, x1, y0, y1 = obst.extent_m
+        g = float(cell_m)
+        origin = np.array([x0 - reach_m - g, y0 - reach_m - g])
+        shape = (int(math.ceil((y1 - y0 + 2 * reach_m + 2 * g) / g)) + 1,
+                 int(math.ceil((x1 - x0 + 2 * reach_m + 2 * g) / g)) + 1)
+        half_diag = g * math.sqrt(0.5)
+        cell_e, near_d = cls._cells_near_edges(obst, origin, g, shape, reach_m + half_diag)
+        order = np.argsort(cell_e[0], kind="stable")
+        cell_sorted = cell_e[0][order]
+        ptr = np.searchsorted(cell_sorted, np.arange(shape[0] * shape[1] + 1))
+        touched = np.zeros(shape[0] * shape[1], dtype=bool)
+        touched[cell_e[0][near_d <= half_diag]] = True
+        inside = cls._scanline_inside(obst, origin, g, shape)
+        return cls(obst, float(reach_m), g, origin, shape, ptr, cell_e[1][order],
+                   touched.reshape(shape), inside)
+
+    @staticmethod
+    def _cells_near_edges(obst, origin, g, shape, radius):
+        """(cell, edge) pairs whose cell centre is within ``radius`` of the edge, and that distance."""
+        lo = np.floor((np.minimum(obst.edge_start_m, obst.edge_end_m) - radius - origin) / g).astype(int)
+        hi = np.floor((np.maximum(obst.edge_start_m, obst.edge_end_m) + radius - origin) / g).astype(int)
+        lo = np.clip(lo, 0, (shape[1] - 1, shape[0] - 1))
+        hi = np.clip(hi, 0, (shape[1] - 1, shape[0] - 1))
+        nx, ny = hi[:, 0] - lo[:, 0] + 1, hi[:, 1] - lo[:, 1] + 1
+        count = nx * ny
+        e = np.repeat(np.arange(len(count)), count)
+        k = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+        cy, cx = np.divmod(k, np.repeat(nx, count))
+        cx, cy = cx + lo[e, 0], cy + lo[e, 1]
+        centre = origin + (np.column_stack([cx, cy]) + 0.5) * g
+        d = _point_segment_distance(centre, obst.edge_start_m[e], obst.edge_end_m[e])
+        keep = d <= radius
+        return (cy[keep] * shape[1] + cx[keep], e[keep]), d[keep]
+
+    @staticmethod
+    def _scanline_inside(obst, origin, g, shape):
+        """(K, rows, cols) even-odd side of the cell centres, by a ray towards +x per row."""
+        rows, cols = shape
+        yc = origin[1] + (np.arange(rows) + 0.5) * g
+        xc = origin[0] + (np.arange(cols) + 0.5) * g
+        a, b = obst.edge_start_m, obst.edge_end_m
+        straddle = (a[None, :, 1] > yc[:, None]) != (b[None, :, 1] > yc[:, None])  # (rows, E)
+        r, e = np.nonzero(straddle)
+        x_at = a[e, 0] + (yc[r] - a[e, 1]) * (b[e, 0] - a[e, 0]) / (b[e, 1] - a[e, 1])
+        # a crossing at x toggles every centre left of it (the rule of _ray_hits: p_x < x_at)
+        col = np.searchsorted(xc, x_at, side="left")
+        toggles = np.zeros((obst.n_owners, rows, cols + 1), dtype=np.int64)
+        np.add.at(toggles, (obst.edge_owner[e], r, col), 1)
+        right = np.cumsum(toggles[..., ::-1], axis=2)[..., ::-1]  # crossings at columns >= j
+        return (right[..., 1:] % 2).astype(bool)
+
+    def cell_index(self, points: np.ndarray) -> np.ndarray:
+        """Flat cell index of each point (N, 2); -1 outside the raster."""
+        ij = np.floor((points - self.origin_m) / self.cell_m)
+        ok = (ij[:, 0] >= 0) & (ij[:, 0] < self.shape[1]) & (ij[:, 1] >= 0) & (ij[:, 1] < self.shape[0])
+        ij = np.where(ok[:, None], ij, 0).astype(int)
+        return np.where(ok, ij[:, 1] * self.shape[1] + ij[:, 0], -1)
+
+    def near_pairs(self, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(query, edge) pairs: every edge listed at each query's cell (-1: none)."""
+        ok = cells >= 0
+        c = np.where(ok, cells, 0)
+        start, count = self.ptr[c], np.where(ok, self.ptr[c + 1] - self.ptr[c], 0)
+        q = np.repeat(np.arange(len(cells)), count)
+        k = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+        return q, self.edges[start[q] + k]
+
+    def inside_points(self, points: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """(N, K) even-odd inside test; exact (cell look-up where no boundary crosses the cell)."""
+        out = np.zeros((len(points), self.obst.n_owners), dtype=bool)
+        ok = cells >= 0
+        flat_touched = self.touched.reshape(-1)
+        look = ok & ~flat_touched[np.where(ok, cells, 0)]
+        out[look] = self.inside.reshape(self.obst.n_owners, -1)[:, cells[look]].T
+        exact = ok & ~look
+        if exact.any():
+            out[exact] = _inside(self.obst, points[exact])
+        return out
+
+
+def edge_grid(obst: PolygonSet, clearance_m: float, cell_m: float) -> EdgeGrid:
+    """:meth:`EdgeGrid.build` with ``reach_m`` = clearance + 2 cells, cached per set."""
+    key = (float(clearance_m), float(cell_m))
+    cache = _EDGE_GRIDS.setdefault(obst, {})
+    if key not in cache:
+        cache[key] = EdgeGrid.build(obst, float(clearance_m) + 2.0 * float(cell_m), float(cell_m))
+    return cache[key]
+
+
+_EDGE_GRIDS: "weakref.WeakKeyDictionary[PolygonSet, dict]" = weakref.WeakKeyDictionary()
+
+
+def segment_violations(paths_m: np.ndarray, obst: PolygonSet, clearance_m: float,
+                       grid: EdgeGrid | None = None) -> np.ndarray:
+    """Clearance violation (m) of every segment of a population of polylines, per obstacle.
+
+    ``paths_m`` (P, S, 2). Returns (K, P, S - 1), each >= 0: for a segment with both
+    ends outside obstacle k, max(clearance - d, 0) with d its exact distance to k's
+    boundary (0 when it crosses an edge); with an end inside k, clearance plus the
+    deeper end's exact depth. The segment is clear of k (distance >= clearance) exactly
+    when its entry is 0 and clearance > 0, so a candidate is feasible exactly when all
+    its entries are within the certificate's tolerance. The depth inside is that of
+    the ends, not the deepest point along the segment (a graded term, for the cost).
+    ``grid``: an :class:`EdgeGrid` of ``obst`` (much faster; the same values): the
+    candidate edges of a segment are those listed at its midpoint's cell, enough for
+    segments up to 2 (reach - clearance) long; longer ones use the bounding-box search.
+    """
+    paths = np.asarray(paths_m, dtype=float)
+    n_paths, n_pts = paths.shape[:2]
+    n_seg = max(n_pts - 1, 0)
+    v = np.zeros((obst.n_owners, n_paths, n_seg))
+    if obst.n_owners == 0 or n_seg == 0:
+        return v
+    a, b = paths[:, :-1].reshape(-1, 2), paths[:, 1:].reshape(-1, 2)
+    reach = max(float(clearance_m), 0.0)
+    flat = v.reshape(-1)
+    pts = paths.reshape(-1, 2)
+    if reach > 0:
+        if grid is None:
+            qi, ei = obst.candidate_pairs(np.minimum(a, b) - reach, np.maximum(a, b) + reach)
+        else:
+            half = 0.5 * np.hypot(*(b - a).T)
+            short = half <= grid.reach_m - reach
+            qi, ei = grid.near_pairs(np.where(short, grid.cell_index(0.5 * (a + b)), -1))
+            long_i = np.flatnonzero(~short)
+            if len(long_i):
+                ql, el = obst.candidate_pairs(np.minimum(a[long_i], b[long_i]) - reach,
+                                              np.maximum(a[long_i], b[long_i]) + reach)
+                qi, ei = np.r_[qi, long_i[ql]], np.r_[ei, el]
+        if len(qi):
+            d = _segment_segment_distance(a[qi], b[qi], obst.edge_start_m[ei], obst.edge_end_m[ei])
+            near = d < reach
+            np.maximum.at(flat, obst.edge_owner[ei[near]] * (n_paths * n_seg) + qi[near], reach - d[near])
+    inside = _inside(obst, pts) if grid is None else grid.inside_points(pts, grid.cell_index(pts))
+    rows, owners = np.nonzero(inside)
+    if len(rows):
+        depth = _inside_depth(obst, pts, rows, owners, grid)
+        path_i, sample_i = np.divmod(rows, n_pts)
+        for seg_i, ok in ((sample_i, sample_i < n_seg), (sample_i - 1, sample_i >= 1)):  # the two segments at a sample
+            np.maximum.at(v, (owners[ok], path_i[ok], seg_i[ok]), reach + depth[ok])
+    return v
+
+
+def _inside_depth(obst: PolygonSet, pts, rows, owners, grid: EdgeGrid | None) -> np.ndarray:
+    """Exact distance from the points ``pts[rows]`` inside ``owners`` to that owner's boundary."""
+    depth = np.full(len(rows), np.inf)
+    if grid is not None:  # within reach: the edges listed at the point's cell hold the nearest
+        q, e = grid.near_pairs(grid.cell_index(pts[rows]))
+        mine = obst.edge_owner[e] == owners[q]
+        q, e = q[mine], e[mine]
+        np.minimum.at(depth, q, _point_segment_distance(pts[rows[q]], obst.edge_start_m[e], obst.edge_end_m[e]))
+        depth[depth >= grid.reach_m] = np.inf
+    far = ~np.isfinite(depth)
+    if far.any():
+        uniq, back = np.unique(rows[far], return_inverse=True)
+        depth[far] = -point_signed_distance(pts[uniq], obst)[back, owners[far]]
+    return depth
+
+
+def crossing_depths(violations_m: np.ndarray) -> np.ndarray:
+    """Sum over obstacles and crossings of the deepest violation: (P,) from (K, P, S - 1).
+
+    A crossing is a maximal run of consecutive violating segments. One obstacle here
+    can be a whole map (one owner), so each run through it counts, as each circle
+    counts once in the circles' penalty.
+    """
+    v = np.asarray(violations_m, dtype=float)
+    n_own, n_paths, n_seg = v.shape
+    total = np.zeros(n_paths)
+    if v.size == 0:
+        return total
+    pos = v > 0.0
+    start = pos.copy()
+    start[..., 1:] &= ~pos[..., :-1]
+    idx = np.flatnonzero(start)
+    if len(idx):
+        # each reduce runs from one start to the next: the zeros in between change no max
+        peaks = np.maximum.reduceat(v.reshape(-1), idx)
+        np.add.at(total, (idx // n_seg) % n_paths, peaks)
+    return total
+
+
+def interior_point(polygon: Polygon) -> np.ndarray:
+    """A point strictly inside ``polygon``, (2,) in m.
+
+    Just inside the midpoint of its longest exterior edge (the exterior runs
+    counter-clockwise, so the inside is on the left), at a tenth of the distance
+    from that midpoint to the nearest other edge: the short step crosses no edge.
+    """
+    rings = polygon.rings
+    e0 = np.concatenate(rings)
+    e1 = np.concatenate([np.roll(r, -1, axis=0) for r in rings])
+    n_ext = len(rings[0])
+    d = e1[:n_ext] - e0[:n_ext]
+    length = np.hypot(d[:, 0], d[:, 1])
+    k = int(np.argmax(length))
+    mid = 0.5 * (e0[k] + e1[k])
+    others = np.arange(len(e0)) != k
+    gap = float(_point_segment_distance(mid[None], e0[others], e1[others]).min())
+    inward = np.array([-d[k, 1], d[k, 0]]) / length[k]
+    return mid + inward * 0.1 * min(gap, float(length[k]))

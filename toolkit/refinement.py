@@ -116,15 +116,20 @@ from typing import Any, Mapping
 import numpy as np
 
 from .geometry import certify, path_length, segment_point_distance
+from .polygons import segment_segment_distance
 from .interrupt import solve_boundary
 from .scenario import Scenario
 
-__all__ = ["RefineResult", "refine", "resample_polyline", "turning_angles", "densify_polyline"]
+__all__ = ["RefineResult", "refine", "polish", "resample_polyline", "turning_angles", "densify_polyline"]
 
 #: IPOPT return statuses accepted as a solution (the result is certified anyway).
 ACCEPTED_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 _FORMULATIONS = ("separating", "distance")
+#: Most waypoints of :func:`polish`.
+MAX_POLISH_WAYPOINTS = 400
+#: IPOPT options of a warm start from a converged path (no barrier push off the constraints).
+GENTLE_START = {"mu_init": 1e-6, "bound_push": 1e-8, "bound_frac": 1e-8}
 
 
 @dataclass(frozen=True)
@@ -226,6 +231,50 @@ def _initial_normals(points: np.ndarray, seg: np.ndarray, obs: np.ndarray, cente
     return np.where((norm > 1e-9)[:, None], w / np.where(norm > 1e-9, norm, 1.0)[:, None], perp)
 
 
+def _edge_gaps(points: np.ndarray, scenario: Scenario, reach_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(segment, edge, clearance) of every polygon or map edge within ``reach_m`` of a segment.
+
+    The edges come from a bounding-box query (:meth:`toolkit.polygons.PolygonSet.candidate_pairs`,
+    an STRtree on large maps); the clearance is the exact segment-edge distance minus
+    the scenario clearance, kept where below ``reach_m`` - clearance.
+    """
+    obst = scenario.polygon_set
+    a, b = points[:-1], points[1:]
+    seg, edge = obst.candidate_pairs(np.minimum(a, b) - reach_m, np.maximum(a, b) + reach_m)
+    d = segment_segment_distance(a[seg], b[seg], obst.edge_start_m[edge], obst.edge_end_m[edge])
+    keep = d < reach_m
+    return seg[keep], edge[keep], d[keep] - scenario.clearance_m
+
+
+def _initial_edge_normals(points: np.ndarray, seg: np.ndarray, edge: np.ndarray, scenario: Scenario) -> np.ndarray:
+    """Unit vectors from each pair's edge to the nearest point of its segment: (Q, 2).
+
+    The nearest pair of points is one end projected on the other segment; a segment
+    that meets its edge takes the edge's normal on the side of the segment's midpoint.
+    """
+    obst = scenario.polygon_set
+    a, b = points[seg], points[seg + 1]
+    c, d = obst.edge_start_m[edge], obst.edge_end_m[edge]
+
+    def project(p, u, v):  # nearest point of [u, v] to p
+        w = v - u
+        ww = np.sum(w * w, axis=1)
+        t = np.clip(np.sum((p - u) * w, axis=1) / np.where(ww > 0, ww, 1.0), 0.0, 1.0)
+        return u + t[:, None] * w
+
+    # (point on the segment, point on the edge) for the four end projections
+    cands = [(a, project(a, c, d)), (b, project(b, c, d)), (project(c, a, b), c), (project(d, a, b), d)]
+    gap = np.stack([np.hypot(*(p - q).T) for p, q in cands])  # (4, Q)
+    k = np.argmin(gap, axis=0)
+    w = np.choose(k[:, None], [p - q for p, q in cands])
+    norm = np.hypot(w[:, 0], w[:, 1])
+    e = d - c
+    left = np.column_stack([-e[:, 1], e[:, 0]]) / np.hypot(e[:, 0], e[:, 1])[:, None]
+    side = np.sign(np.sum((0.5 * (a + b) - c) * left, axis=1))
+    side[side == 0] = 1.0
+    return np.where((norm > 1e-9)[:, None], w / np.where(norm > 1e-9, norm, 1.0)[:, None], side[:, None] * left)
+
+
 def _ipopt_options(max_iter: int, extra: Mapping[str, Any] | None) -> dict:
     opts: dict[str, Any] = {"print_level": 0, "sb": "yes", "max_iter": int(max_iter)}
     for key, value in (extra or {}).items():
@@ -243,8 +292,10 @@ def _solve(init: np.ndarray, scenario: Scenario, seg: np.ndarray, obs: np.ndarra
 
 def _solve_ipopt(init: np.ndarray, scenario: Scenario, seg: np.ndarray, obs: np.ndarray, *,
                  formulation: str, margin_m: float, max_turn_rad: float | None,
-                 ipopt_opts: dict) -> tuple[np.ndarray, str, int]:
-    """One IPOPT solve from waypoints ``init`` (M, 2) with the pairs (seg[j], obs[j]).
+                 ipopt_opts: dict, edge_pairs: tuple[np.ndarray, np.ndarray] | None = None
+                 ) -> tuple[np.ndarray, str, int]:
+    """One IPOPT solve from waypoints ``init`` (M, 2) with the pairs (seg[j], obs[j]) and
+    the polygon/map edge pairs ``edge_pairs`` = (segments, edges).
 
     Returns (waypoints (M, 2) at the last iterate, return status, iterations).
     """
@@ -279,6 +330,9 @@ def _solve_ipopt(init: np.ndarray, scenario: Scenario, seg: np.ndarray, obs: np.
             wx, wy = cx - a[:, 0], cy - a[:, 1]
             t = ca.fmin(ca.fmax((wx * dx + wy * dy) / (dx ** 2 + dy ** 2), 0), 1)
             opti.subject_to((wx - t * dx) ** 2 + (wy - t * dy) ** 2 >= rr ** 2)
+
+    if edge_pairs is not None and len(edge_pairs[0]):
+        _add_edge_constraints(opti, pts, init, scenario, *edge_pairs, margin_m)
 
     if max_turn_rad is not None and m >= 3:
         u, v = d[:-1, :], d[1:, :]
@@ -315,6 +369,30 @@ def _solve_ipopt(init: np.ndarray, scenario: Scenario, seg: np.ndarray, obs: np.
     return np.vstack([init[:1], xv, init[-1:]]), status, iters
 
 
+def _add_edge_constraints(opti, pts, init: np.ndarray, scenario: Scenario, seg: np.ndarray, edge: np.ndarray,
+                          margin_m: float) -> None:
+    """Separating lines between each segment and each paired polygon edge.
+
+    Two segments are at least c apart exactly when some unit n has
+    n . (p - q) >= c for both ends p of one and both ends q of the other (both are
+    convex); with |n| <= 1 the constraint stays exact. The polygon or map cell region
+    is the union of its edges' neighbourhoods plus its interior, which a path that
+    starts outside cannot reach without nearing an edge; the certificate checks it.
+    """
+    import casadi as ca
+
+    obst = scenario.polygon_set
+    rr = ca.DM(np.full(len(seg), scenario.clearance_m + margin_m))
+    normals = opti.variable(len(seg), 2)
+    nx, ny = normals[:, 0], normals[:, 1]
+    for ends in (seg, seg + 1):
+        p = pts[ends.tolist(), :]
+        for q in (obst.edge_start_m[edge], obst.edge_end_m[edge]):
+            opti.subject_to(nx * (p[:, 0] - ca.DM(q[:, 0])) + ny * (p[:, 1] - ca.DM(q[:, 1])) >= rr)
+    opti.subject_to(nx ** 2 + ny ** 2 <= 1)
+    opti.set_initial(normals, _initial_edge_normals(init, seg, edge, scenario))
+
+
 def _snap(wp: np.ndarray, scenario: Scenario) -> np.ndarray:
     """Clip to the bounds (IPOPT may relax them by ~1e-8, more than the certificate's
     1e-9 tolerance) and pin the ends to the scenario's start and goal."""
@@ -332,17 +410,36 @@ def _solve_rounds(init: np.ndarray, *, scenario: Scenario, near: float, rounds: 
     """
     k_obs = len(scenario.obstacles)
     pairs = (_pair_gaps(init, scenario) < near) if k_obs else np.zeros((len(init) - 1, 0), dtype=bool)
+    polys = scenario.polygon_set is not None
+    # polygon and map edges: those within clearance + near of the initial path (a box query)
+    reach = scenario.clearance_m + near
+    edge_keys = np.zeros(0, dtype=np.int64)
+    if polys:
+        n_edges = scenario.polygon_set.n_edges
+        seg_e, edge_e, _ = _edge_gaps(init, scenario, reach)
+        edge_keys = np.unique(seg_e.astype(np.int64) * n_edges + edge_e)
     iterations, wp, status = 0, init, "Not_Run"
     for _ in range(rounds):
         seg, obs = np.nonzero(pairs)
-        wp, status, it = _solve(init, scenario, seg, obs, **kwargs)
+        extra = {"edge_pairs": np.divmod(edge_keys, n_edges)} if polys else {}
+        wp, status, it = _solve(init, scenario, seg, obs, **kwargs, **extra)
         iterations += it
-        if status not in ACCEPTED_STATUSES or not np.all(np.isfinite(wp)) or not k_obs:
+        if status not in ACCEPTED_STATUSES or not np.all(np.isfinite(wp)) or not (k_obs or polys):
             break
-        gaps = _pair_gaps(wp, scenario)
-        if not np.any((gaps < 0.5 * kwargs["margin_m"]) & ~pairs):
+        violated = False
+        if k_obs:
+            gaps = _pair_gaps(wp, scenario)
+            violated = bool(np.any((gaps < 0.5 * kwargs["margin_m"]) & ~pairs))
+        if polys:
+            seg_e, edge_e, gap_e = _edge_gaps(wp, scenario, reach)
+            keys = seg_e.astype(np.int64) * n_edges + edge_e
+            violated |= bool(np.any(~np.isin(keys[gap_e < 0.5 * kwargs["margin_m"]], edge_keys)))
+        if not violated:
             break
-        pairs |= gaps < near  # every pair near the solution too, then solve again
+        if k_obs:
+            pairs |= gaps < near  # every pair near the solution too, then solve again
+        if polys:
+            edge_keys = np.union1d(edge_keys, keys)
     return wp, status, iterations
 
 
@@ -474,7 +571,7 @@ def refine(
     if cert_in.valid and max_turn_rad is None and longer(length):
         # IPOPT's default barrier start can push a guess that grazes an obstacle across
         # it into a longer class; retry from the same guess with a gentle start.
-        gentle = dict(solve, ipopt_opts=dict(opts, mu_init=1e-6, bound_push=1e-8, bound_frac=1e-8))
+        gentle = dict(solve, ipopt_opts=dict(opts, **GENTLE_START))
         wp2, status2, it2 = _solve_rounds(init, max_turn_rad=None, **gentle)
         iterations += it2
         if status2 in ACCEPTED_STATUSES and np.all(np.isfinite(wp2)):
@@ -490,4 +587,48 @@ def refine(
         path_m=out, length_m=length, refined=True, valid=True, min_clearance_m=cert.min_clearance_m,
         status=status, reason="", iterations=iterations, wall_time_s=time.perf_counter() - t0,
         initial_length_m=initial_len, waypoints_m=wp,
+    )
+
+
+def polish(result: RefineResult, scenario: Scenario, *, spacing_m: float | None = None,
+           margin_m: float = 1e-6, max_iter: int = 500, max_rounds: int = 3) -> RefineResult:
+    """Solve a refined path again with its waypoints subdivided to about ``spacing_m``.
+
+    A polyline kept outside the clearance arc of a corner is circumscribed round it;
+    with equal spacing h its excess over the arc grows like h^2 / clearance per corner,
+    and the corners of polygons and map cells have the small radius c, so the 50
+    waypoints of :func:`refine` leave about 1e-3 of the length there. The refined
+    waypoints are subdivided (the same polyline: a feasible start) to about
+    ``spacing_m`` apart (default half the clearance, at most
+    :data:`MAX_POLISH_WAYPOINTS`) and solved from there with a warm start
+    (:data:`GENTLE_START`; IPOPT's default barrier start throws a converged path
+    across obstacles), pairing edges within 2 clearances (circles within one). The
+    result replaces ``result`` only when it certifies and is shorter; otherwise
+    ``result`` comes back unchanged. Needs ``result.refined``.
+    """
+    t0 = time.perf_counter()
+    if not (result.refined and result.valid) or result.waypoints_m is None:
+        return result
+    wp = np.asarray(result.waypoints_m, dtype=float)
+    spacing = 0.5 * scenario.clearance_m if spacing_m is None else float(spacing_m)
+    n_target = min(MAX_POLISH_WAYPOINTS, int(math.ceil(result.length_m / spacing)) + 1) if spacing > 0 else 0
+    if n_target <= len(wp):
+        return result
+    init = densify_polyline(wp, n_target)
+    solve = dict(scenario=scenario, near=max(scenario.clearance_m, 1e-3), rounds=max(1, int(max_rounds)),
+                 formulation="separating", margin_m=margin_m, ipopt_opts=_ipopt_options(max_iter, GENTLE_START))
+    wp2, status, iters = _solve_rounds(init, max_turn_rad=None, **solve)
+    if status not in ACCEPTED_STATUSES or not np.all(np.isfinite(wp2)):
+        return result
+    wp2 = _snap(wp2, scenario)
+    out = densify_polyline(wp2, len(result.path_m))
+    cert = certify(out, scenario)
+    length = float(path_length(out))
+    if not cert.valid or length >= result.length_m:
+        return result
+    return RefineResult(
+        path_m=out, length_m=length, refined=True, valid=True, min_clearance_m=cert.min_clearance_m,
+        status=status, reason="", iterations=result.iterations + iters,
+        wall_time_s=result.wall_time_s + time.perf_counter() - t0, initial_length_m=result.initial_length_m,
+        waypoints_m=wp2,
     )
