@@ -1,6 +1,6 @@
 """Maps and polygons: exact optimum vs brute force, timings on the bundled and a 2000 x 2000 map.
 
-Run:  /work/venv/bin/python bench/maps.py [--quick]
+Run:  /work/venv/bin/python bench/maps.py [--quick] [--plan | --plan-only] [--seeds N]
 
 Table 1, per scene: the exact optimum (``toolkit.exact_maps.exact_map_path``, median
 wall time of 5 calls) against the brute-force bounds of ``tests/brute_maps.py`` (shapely
@@ -10,6 +10,15 @@ sampling with obstacles shrunk by the sampling error). Scenes: the bundled offic
 (``data/office.json``), the bundled polygon room (``data/polygon_room.json``) and 10 seeded
 random polygon scenes (``toolkit.generate.random_polygon_scenario(seed)``, seeds 0-9).
 ``--quick`` samples more coarsely (bounds looser, a few seconds per scene).
+
+Table 3 (``--plan``): ``toolkit.plan(scenario, seed=k, refine=True)`` (HGAMCPSO, the
+command line's ``plan --refine`` defaults) on the bundled office map and the 10 seeded random
+polygon scenes, seeds 0-2 (``--seeds``), plus the polygon room as an extra row. Per scene: how
+many runs' answers (``best_path_m``) pass ``toolkit.certify``, their length over the exact
+optimum (the exact solver is called only for this ratio, never by the planner), the wall
+time of the whole call, and where the answer came from (``PipelineReport.source``: the
+metaheuristic's answer, another class, a side flip, or the grid route). ``--plan-only``
+skips tables 1-2.
 
 Table 2: a 2020 x 1940-pixel office floor (5 x 8 copies of the floor plan of
 ``bench/make_office_map.py``, 0.05 m cells) written as PGM + YAML, then timed: loading it
@@ -109,12 +118,56 @@ def big_map_table() -> None:
     print_table(["step", "wall_s", "result"], rows, title="2000 x 2000-cell map (one process, 1 worker)")
 
 
+def plan_table(seeds: int) -> None:
+    from collections import Counter
+
+    from toolkit.planning import plan
+
+    scenes = [("office (map)", load_scenario(ROOT / "data" / "office.json"))]
+    scenes += [(f"random seed {k}", random_polygon_scenario(k)) for k in range(10)]
+    extra = [("polygon_room (extra)", load_scenario(ROOT / "data" / "polygon_room.json"))]
+    rows, ratios, valid, walls, sources = [], [], [], [], Counter()
+    for label, scen in scenes + extra:
+        exact = exact_map_path(scen).length_m
+        r_s, v_s, w_s, src = [], [], [], Counter()
+        for seed in range(seeds):
+            t0 = time.perf_counter()
+            res = plan(scen, seed=seed, refine=True)
+            w_s.append(time.perf_counter() - t0)
+            path = res.best_path_m
+            v_s.append(bool(res.best_valid and certify(path, scen).valid))
+            r_s.append(float(np.sum(np.hypot(*np.diff(path, axis=0).T))) / exact)
+            src[res.pipeline.source] += 1
+        if not label.endswith("(extra)"):
+            ratios += r_s
+            valid += v_s
+            walls += w_s
+            sources += src
+        rows.append([label, fmt_num(exact, 4), f"{sum(v_s)}/{seeds}", fmt_num(statistics.median(r_s), 6),
+                     fmt_num(max(r_s), 6), fmt_num(statistics.median(w_s), 2),
+                     ", ".join(f"{k} {n}" for k, n in sorted(src.items()))])
+        print(f"  {label}: done", file=sys.stderr, flush=True)
+    rows.append(["ALL (office + 10 random)", "", f"{sum(valid)}/{len(valid)} = {100 * sum(valid) / len(valid):.0f} %",
+                 fmt_num(statistics.median(ratios), 6), fmt_num(max(ratios), 6), fmt_num(statistics.median(walls), 2),
+                 ", ".join(f"{k} {n}" for k, n in sorted(sources.items()))])
+    print_table(["scene", "exact_m", "certified", "median length/exact", "worst length/exact", "median wall_s",
+                 "answer from"], rows,
+                title=f"plan(..., refine=True), HGAMCPSO defaults, seeds 0-{seeds - 1} (one process, 1 worker)",
+                note="targets: 100 % certified, median length/exact <= 1.001")
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="coarser brute force")
+    ap.add_argument("--plan", action="store_true", help="also table 3, the planner on the map and polygon scenes")
+    ap.add_argument("--plan-only", action="store_true", help="only table 3")
+    ap.add_argument("--seeds", type=int, default=3, help="planner seeds per scene in table 3 (default 3)")
     args = ap.parse_args(argv)
-    big_map_table()
-    exact_table(args.quick)
+    if not args.plan_only:
+        big_map_table()
+        exact_table(args.quick)
+    if args.plan or args.plan_only:
+        plan_table(args.seeds)
 
 
 if __name__ == "__main__":

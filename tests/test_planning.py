@@ -102,18 +102,35 @@ def test_bad_options():
         plan(ONE, "pso", formulation="other")
 
 
-# polygon and map scenes are left out until the planner handles polygons (issue 13)
-BUNDLED = sorted(p for p in (Path(__file__).resolve().parent.parent / "data").glob("*.json")
-                 if not {"polygons", "map"} & set(json.loads(p.read_text())))
+DATA = Path(__file__).resolve().parent.parent / "data"
+BUNDLED = sorted(DATA.glob("*.json"))
+
+
+def has_polygons(path: Path) -> bool:
+    return bool({"polygons", "map"} & set(json.loads(path.read_text())))
 
 
 @pytest.mark.parametrize("scenario_file", BUNDLED, ids=[p.stem for p in BUNDLED])
 @pytest.mark.parametrize("algorithm", ["fa", "ga", "pso", "mcpso", "hfamcpso", "hgamcpso"])
 def test_every_algorithm_plans_a_valid_path_on_every_bundled_scenario(scenario_file, algorithm):
+    from independent_clearance import min_distance_to_obstacles
+
     s = load_scenario(scenario_file)
-    r = plan(s, algorithm, seed=0)  # the command line's defaults
-    assert r.valid, r.certificate.reason
-    assert certify(r.path_m, s).valid  # independently of the result's own certificate
     from toolkit.exact import exact_shortest_path
 
-    assert r.length_m >= exact_shortest_path(s).length_m - 1e-9  # never below the true optimum
+    optimum = exact_shortest_path(s).length_m
+    if not has_polygons(scenario_file):
+        r = plan(s, algorithm, seed=0)  # the command line's defaults
+        assert r.valid, r.certificate.reason
+        assert certify(r.path_m, s).valid  # independently of the result's own certificate
+        assert r.length_m >= optimum - 1e-9  # never below the true optimum
+        return
+    # polygons and maps: the command line's --refine (thin walls can leave the swarm with no
+    # collision-free candidate; the refinement pipeline then starts from a grid route)
+    r = plan(s, algorithm, seed=0, refine=True)
+    assert r.best_valid and r.refined.refined
+    path = r.best_path_m
+    assert np.array_equal(path[0], s.start_m) and np.array_equal(path[-1], s.goal_m)
+    # the test's own check (shapely on the scene's own polygons / the map image read here)
+    assert min_distance_to_obstacles(scenario_file, path) >= s.clearance_m - 1e-9
+    assert path_length(path) >= optimum - 1e-9

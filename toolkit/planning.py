@@ -34,6 +34,13 @@ Three cost formulations (``formulation=``):
     path reliably but, once one is found, holds the swarm in its homotopy class:
     measured here, its paths are 10-40 % longer than the penalty's.
 
+Polygons and map cells (scenario keys ``polygons``, ``map``) enter every formulation
+through their segments' exact clearance violations
+(:func:`toolkit.polygons.segment_violations`): the penalty adds the deepest violation of
+each crossing (a run of violating segments; a map is one obstacle, so each wall crossed
+counts), the feasibility rule counts them exactly, "deb" takes the worst over the
+clearance, "paper" averages them in. Circle-only scenes take exactly the old code path.
+
 By default the first population is drawn from free space: control points are
 sampled uniformly outside the inflated obstacles and ordered along the start-goal
 direction, so initial splines do not loop (``init="uniform"`` gives the plain
@@ -640,6 +647,8 @@ def _polygon_stages(scenario, refined, report, none_feasible: bool, refine_optio
 def _refine_pipeline(scenario, cost, archive, x, run, settings, refine_options):
     """:func:`toolkit.pipeline.refine_best`, re-running the optimizer with more control
     points while nothing is collision-free (``settings.grow_points``)."""
+    from dataclasses import replace
+
     from .pipeline import refine_best
 
     evaluated = list(archive.evaluated)
@@ -648,10 +657,13 @@ def _refine_pipeline(scenario, cost, archive, x, run, settings, refine_options):
         extra = _run_metaheuristic(scenario, n_points=cost.n_points,
                                    **dict(run, seed=seed, max_iter=settings.restart_iter, callback=None))
         evaluated += extra[1].evaluated
-    refined, report = refine_best(cost, evaluated, x, scenario, settings, refine_options)
     if scenario.polygon_set is not None:
-        refined, report = _polygon_stages(scenario, refined, report, archive.best_x is None, refine_options)
-        return refined, report
+        none_feasible = not any(ok.any() for _, _, ok in evaluated)
+        # infeasible guesses across thin walls rarely refine: only the answer's, then the grid route
+        narrow = replace(settings, n_classes=1) if none_feasible else settings
+        refined, report = refine_best(cost, evaluated, x, scenario, narrow, refine_options)
+        return _polygon_stages(scenario, refined, report, none_feasible, refine_options)
+    refined, report = refine_best(cost, evaluated, x, scenario, settings, refine_options)
     for n_points in settings.grow_points:
         if refined.valid or archive.best_x is not None:
             break

@@ -53,6 +53,8 @@ __all__ = [
 
 #: Pairs (segments x edges) above which the bounding-box tree is used.
 DENSE_PAIR_LIMIT = 2_000_000
+#: Fraction of a cell (irrational) by which an EdgeGrid's raster is shifted off the edges' extent.
+GRID_OFFSET = (math.sqrt(5.0) - 1.0) / 8.0
 #: Absolute tolerance (m) of the deepest-penetration search (only for entering segments).
 DEPTH_TOL_M = 1e-10
 
@@ -663,7 +665,8 @@ class EdgeGrid:
     def build(cls, obst: PolygonSet, reach_m: float, cell_m: float) -> "EdgeGrid":
         x0, x1, y0, y1 = obst.extent_m
         g = float(cell_m)
-        origin = np.array([x0 - reach_m - g, y0 - reach_m - g])
+        # an irrational fraction of a cell off the extent, so no centre lies on a map's lattice
+        origin = np.array([x0 - reach_m - g, y0 - reach_m - g]) - GRID_OFFSET * g
         shape = (int(math.ceil((y1 - y0 + 2 * reach_m + 2 * g) / g)) + 1,
                  int(math.ceil((x1 - x0 + 2 * reach_m + 2 * g) / g)) + 1)
         half_diag = g * math.sqrt(0.5)
@@ -735,10 +738,33 @@ class EdgeGrid:
         flat_touched = self.touched.reshape(-1)
         look = ok & ~flat_touched[np.where(ok, cells, 0)]
         out[look] = self.inside.reshape(self.obst.n_owners, -1)[:, cells[look]].T
-        exact = ok & ~look
-        if exact.any():
-            out[exact] = _inside(self.obst, points[exact])
+        near = np.flatnonzero(ok & ~look)
+        if len(near):
+            out[near] = self._inside_near(points[near], cells[near])
         return out
+
+    def _inside_near(self, p: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """(N, K) side of points in touched cells: the centre's side, flipped by each edge
+        crossed on the way p -> (centre x, p y) -> centre (inside the cell, so only edges
+        listed there). The horizontal leg uses the ray rule of :func:`_ray_hits` itself;
+        the vertical one the same half-open rule in x (exact in general position)."""
+        obst = self.obst
+        rows, cols = np.divmod(cells, self.shape[1])
+        centre = self.origin_m + (np.column_stack([cols, rows]) + 0.5) * self.cell_m
+        side = self.inside.reshape(obst.n_owners, -1)[:, cells].T.astype(np.int64)
+        q, e = self.near_pairs(cells)
+        a, b = obst.edge_start_m[e], obst.edge_end_m[e]
+        pq, cq = p[q], centre[q]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            straddle_y = (a[:, 1] > pq[:, 1]) != (b[:, 1] > pq[:, 1])
+            x_at = a[:, 0] + (pq[:, 1] - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
+            flip_h = straddle_y & ((pq[:, 0] < x_at) != (cq[:, 0] < x_at))
+            straddle_x = (a[:, 0] > cq[:, 0]) != (b[:, 0] > cq[:, 0])
+            y_at = a[:, 1] + (cq[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1]) / (b[:, 0] - a[:, 0])
+            flip_v = straddle_x & ((pq[:, 1] < y_at) != (cq[:, 1] < y_at))
+        flip = flip_h ^ flip_v
+        np.add.at(side, (q[flip], obst.edge_owner[e[flip]]), 1)
+        return (side % 2).astype(bool)
 
 
 def edge_grid(obst: PolygonSet, clearance_m: float, cell_m: float) -> EdgeGrid:
@@ -782,14 +808,17 @@ def segment_violations(paths_m: np.ndarray, obst: PolygonSet, clearance_m: float
         if grid is None:
             qi, ei = obst.candidate_pairs(np.minimum(a, b) - reach, np.maximum(a, b) + reach)
         else:
-            half = 0.5 * np.hypot(*(b - a).T)
-            short = half <= grid.reach_m - reach
-            qi, ei = grid.near_pairs(np.where(short, grid.cell_index(0.5 * (a + b)), -1))
-            long_i = np.flatnonzero(~short)
-            if len(long_i):
-                ql, el = obst.candidate_pairs(np.minimum(a[long_i], b[long_i]) - reach,
-                                              np.maximum(a[long_i], b[long_i]) + reach)
-                qi, ei = np.r_[qi, long_i[ql]], np.r_[ei, el]
+            # pieces of at most 2 (reach - clearance): every edge within the clearance of a
+            # piece is listed at its midpoint's cell
+            pieces = np.maximum(np.ceil(np.hypot(*(b - a).T) / (2.0 * (grid.reach_m - reach))), 1.0).astype(int)
+            if pieces.max() == 1:
+                qi, ei = grid.near_pairs(grid.cell_index(0.5 * (a + b)))
+            else:
+                seg = np.repeat(np.arange(len(a)), pieces)
+                k = np.arange(len(seg)) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+                t = (k + 0.5) / pieces[seg]
+                qp, ei = grid.near_pairs(grid.cell_index(a[seg] + t[:, None] * (b[seg] - a[seg])))
+                qi = seg[qp]
         if len(qi):
             d = _segment_segment_distance(a[qi], b[qi], obst.edge_start_m[ei], obst.edge_end_m[ei])
             near = d < reach

@@ -76,6 +76,17 @@ solution is then checked against *all* pairs; any far pair it violates is added
 (with every pair near the solution) and the problem solved again (at most
 ``max_rounds`` solves). The result is certified afterwards in any case.
 
+Polygons and map cells. Each segment is paired with the polygon or map edges within
+clearance + ``near_m`` of the initial segment (a bounding-box query; an STRtree on large
+maps), with a separating line per pair: ``n . (p - q) >= c + margin`` for both ends
+``p`` of the segment and both ends ``q`` of the edge, ``|n|^2 <= 1``. Two segments are
+at least c apart exactly when such an ``n`` exists (both are convex), so this is exact
+for the continuous path, corners included, and smooth like the circles' form (used
+with either ``formulation``). ``n`` starts as the unit vector between the nearest
+points of the pair. Edge pairs the solution violates join the set for the next round,
+as circle pairs do. :func:`polish` then solves the answer again with finer waypoints
+(corners of radius c need them; see there).
+
 Turning bound. ``max_turn_rad`` bounds the angle between consecutive segments
 ``u``, ``v`` at every interior waypoint. Below pi/2 it is imposed as the
 polynomial pair ``tan(max) u.v -+ (u x v) >= 0`` (equivalent to
