@@ -42,7 +42,8 @@ _EXPORTS.update({
     "Polygon": "polygons", "PolygonSet": "polygons", "certify_polygons": "polygons",
     "polygon_penetration": "polygons", "OccupancyGrid": "maps", "load_map": "maps",
     "grid_edges": "maps", "grid_polygons": "maps", "exact_map_path": "exact_maps",
-    "random_polygon_scenario": "generate",
+    "random_polygon_scenario": "generate", "segment_violations": "polygons", "grid_route": "grid_route",
+    "polish": "refinement", "signature_points_m": "homotopy",
 })
 
 

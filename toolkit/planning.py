@@ -620,18 +620,19 @@ def _run_metaheuristic(scenario: Scenario, *, algorithm, seed, pop_size, max_ite
 def _polygon_stages(scenario, refined, report, none_feasible: bool, refine_options):
     """The pipeline's ending in polygon and map scenes.
 
-    When the run has no collision-free candidate, or no refinement certified, the
-    grid route (:func:`toolkit.grid_route.grid_route`) is refined too and kept if
-    shorter (thin walls leave the swarm's penalty flat: module docstring there);
-    this replaces the re-runs with more control points. The answer is then solved
-    again with finer waypoints (:func:`toolkit.refinement.polish`).
+    On a map, or when the run has no collision-free candidate, or no refinement
+    certified, the grid route (:func:`toolkit.grid_route.grid_route`) is refined too
+    and kept if shorter (thin walls leave the swarm's penalty flat, so its classes
+    on a map are a poor sample: module docstring there); this replaces the re-runs
+    with more control points. The answer is then solved again with finer waypoints
+    (:func:`toolkit.refinement.polish`).
     """
     from dataclasses import replace
 
     from .grid_route import grid_route
     from .refinement import polish, refine
 
-    if none_feasible or not refined.valid:
+    if scenario.occupancy_grid is not None or none_feasible or not refined.valid:
         route = grid_route(scenario)
         if route is not None:
             r = refine(route, scenario, **dict(refine_options or {}))
