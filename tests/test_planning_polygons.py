@@ -94,8 +94,8 @@ def test_raster_index_gives_the_same_violations(name):
     paths = cost.paths(X)
     plain = segment_violations(paths, scen.polygon_set, scen.clearance_m)
     assert np.array_equal(plain, segment_violations(paths, scen.polygon_set, scen.clearance_m,
-                                                    grid=cost._edge_grid))
-    grid = cost._edge_grid
+                                                    grid=cost.polygon_index))
+    grid = cost.polygon_index
     pts = np.random.default_rng(0).uniform(scen.lower_m - 0.5, scen.upper_m + 0.5, (20000, 2))
     inside = grid.inside_points(pts, grid.cell_index(pts)).any(axis=1)
     if scen.polygons:

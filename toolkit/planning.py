@@ -165,7 +165,7 @@ class PathCost:
         return np.maximum(worst, v.max(axis=(0, 2)) / self._polygon_scale_m), total + crossing_depths(v)
 
     @property
-    def _edge_grid(self) -> EdgeGrid:
+    def polygon_index(self) -> EdgeGrid:
         """The polygons' raster index: cells of half the clearance, at most
         :data:`GRID_MAX_CELLS` of them (cached per scenario)."""
         obst = self.scenario.polygon_set
@@ -189,7 +189,7 @@ class PathCost:
         """
         s = self.scenario
         paths = np.stack([xy[0], xy[1]], axis=-1)
-        v = segment_violations(paths, s.polygon_set, s.clearance_m, grid=self._edge_grid)
+        v = segment_violations(paths, s.polygon_set, s.clearance_m, grid=self.polygon_index)
         v = np.where(v > CERT_TOL_M, v, 0.0)
         if s.clearance_m <= CERT_TOL_M:
             for p in np.flatnonzero(v.max(axis=(0, 2)) == 0.0):
