@@ -142,6 +142,10 @@ def test_refine_pairs_only_nearby_map_edges_and_certifies():
     assert r.length_m < path_length(route)
 
 
+def polygon_distance(data, path):
+    return min(shapely.Polygon(p["vertices"]).distance(shapely.LineString(path)) for p in data["polygons"])
+
+
 def test_grid_route_is_none_when_the_goal_is_walled_in():
     def corner(arm_end):  # an L wall round the top right corner, open where the arms end
         return dict(SQUARE, start=[1, 1], goal=[8.5, 8.5], polygons=[{"vertices": [
@@ -149,12 +153,8 @@ def test_grid_route_is_none_when_the_goal_is_walled_in():
 
     open_route = grid_route(scenario_from_dict(corner(9.0)))  # 1 m gaps at the arms' ends
     assert open_route is not None
-    assert min_distance_to_obstacles_dict(corner(9.0), open_route) >= 0.2 - 1e-9
+    assert polygon_distance(corner(9.0), open_route) >= 0.2 - 1e-9
     assert grid_route(scenario_from_dict(corner(9.9))) is None  # 0.1 m gaps: closed for c = 0.2
-
-
-def min_distance_to_obstacles_dict(data, path):
-    return min(shapely.Polygon(p["vertices"]).distance(shapely.LineString(path)) for p in data["polygons"])
 
 
 def test_signature_points_lie_inside_their_obstacles():
