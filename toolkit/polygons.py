@@ -43,6 +43,8 @@ __all__ = [
     "segments_clear",
     "segment_segment_distance",
     "arc_segment_distance",
+    "boundary_directions",
+    "owner_gaps",
 ]
 
 #: Pairs (segments x edges) above which the bounding-box tree is used.
@@ -628,3 +630,58 @@ def polygon_penetration(paths_m: np.ndarray, obst: PolygonSet, clearance_m: floa
     n_paths, n_pts = paths.shape[:2]
     sd = point_signed_distance(paths.reshape(-1, 2), obst, cap_m=clearance_m).reshape(n_paths, n_pts, obst.n_owners)
     return np.maximum(clearance_m - sd.min(axis=1), 0.0).sum(axis=1)
+
+
+def boundary_directions(points_m: np.ndarray, obst: PolygonSet, reach_m: float):
+    """Nearest boundary point of each obstacle within ``reach_m`` of each point (m).
+
+    Returns ``(point, owner, signed_m, unit)`` over the (point, obstacle) pairs whose
+    boundary lies within ``reach_m`` of the point: the exact signed distance (negative
+    inside) and the unit vector along which it grows fastest (away from the nearest
+    boundary point outside, towards it inside; the edge's outward normal on the
+    boundary). Used to push a path away from polygons as from circle centres.
+    """
+    p = np.asarray(points_m, dtype=float).reshape(-1, 2)
+    empty = (np.zeros(0, int), np.zeros(0, int), np.zeros(0), np.zeros((0, 2)))
+    if obst.n_owners == 0 or len(p) == 0 or not reach_m >= 0:
+        return empty
+    qi, ei = obst.candidate_pairs(p - reach_m, p + reach_m)
+    if len(qi) == 0:
+        return empty
+    a, b = obst.edge_start_m[ei], obst.edge_end_m[ei]
+    d = b - a
+    dd = np.sum(d * d, axis=1)
+    t = np.clip(np.sum((p[qi] - a) * d, axis=1) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    rel = p[qi] - (a + t[:, None] * d)
+    dist = np.hypot(rel[:, 0], rel[:, 1])
+    near = dist <= reach_m
+    qi, ei, rel, dist, d, dd = qi[near], ei[near], rel[near], dist[near], d[near], dd[near]
+    owner = obst.edge_owner[ei]
+    key = qi * obst.n_owners + owner
+    order = np.lexsort((dist, key))  # the nearest edge of each (point, owner) first
+    first = order[np.r_[True, key[order][1:] != key[order][:-1]]] if len(order) else order
+    qi, owner, rel, dist, d, dd = qi[first], owner[first], rel[first], dist[first], d[first], dd[first]
+    normal = np.column_stack([d[:, 1], -d[:, 0]]) / np.sqrt(np.where(dd > 0, dd, 1.0))[:, None]
+    unit = np.where((dist > 0)[:, None], rel / np.where(dist > 0, dist, 1.0)[:, None], normal)
+    inside = _inside(obst, p[qi])[np.arange(len(qi)), owner] if len(qi) else np.zeros(0, bool)
+    sign = np.where(inside, -1.0, 1.0)
+    return qi, owner, sign * dist, sign[:, None] * unit
+
+
+def owner_gaps(obst: PolygonSet, reach_m: float) -> np.ndarray:
+    """(K,) smallest distance (m) between the boundary of each obstacle and that of any
+    other, when below ``reach_m`` (+inf otherwise; 0 where two boundaries touch or cross)."""
+    gap = np.full(obst.n_owners, np.inf)
+    if obst.n_owners < 2:
+        return gap
+    lo = np.minimum(obst.edge_start_m, obst.edge_end_m)
+    hi = np.maximum(obst.edge_start_m, obst.edge_end_m)
+    qi, ei = obst.candidate_pairs(lo - reach_m, hi + reach_m)
+    other = obst.edge_owner[qi] != obst.edge_owner[ei]
+    qi, ei = qi[other], ei[other]
+    if len(qi):
+        d = _segment_segment_distance(obst.edge_start_m[qi], obst.edge_end_m[qi],
+                                      obst.edge_start_m[ei], obst.edge_end_m[ei])
+        d = np.where(d <= reach_m, d, np.inf)
+        np.minimum.at(gap, obst.edge_owner[qi], d)
+    return gap

@@ -393,6 +393,79 @@ def _pinch_caps(centers: np.ndarray, radii: np.ndarray, target: float) -> np.nda
     return cap
 
 
+class _NearPolygons:
+    """Point-polygon pairs (exact nearest boundary points, :func:`toolkit.polygons.boundary_directions`):
+    the polygon counterpart of :class:`_NearPairs`, gaps measured from the inflated polygons."""
+
+    def __init__(self, points: np.ndarray, polygons, clearance_m: float):
+        self.points, self.polygons, self.clearance_m = points, polygons, float(clearance_m)
+
+    def pairs(self, reach: float):
+        """(point index, polygon index, gap, unit outward direction) of the pairs whose gap
+        (signed distance - clearance) is at most ``reach`` (m)."""
+        from .polygons import boundary_directions
+
+        pt, ob, signed, unit = boundary_directions(self.points, self.polygons, self.clearance_m + reach)
+        return pt, ob, signed - self.clearance_m, unit
+
+    def push(self, offsets: np.ndarray) -> np.ndarray:
+        """(N, 2) sum of the pushes ``m exp(-g / (8 m))`` away from the nearest edge or vertex."""
+        n = len(self.points)
+        if not np.any(offsets > 0):
+            return np.zeros((n, 2))
+        pt, ob, g, unit = self.pairs(_PUSH_DECAY * _PUSH_CUTOFF * float(offsets.max()))
+        m = offsets[ob]
+        keep = (m > 0) & (g <= _PUSH_DECAY * _PUSH_CUTOFF * m)
+        pt, ob, g, unit, m = pt[keep], ob[keep], g[keep], unit[keep], m[keep]
+        lam = _PUSH_DECAY * np.maximum(m, 1e-12)
+        push = np.where(g >= 0, m * np.exp(-np.maximum(g, 0.0) / lam), m - g)
+        return np.column_stack([np.bincount(pt, push * unit[:, 0], minlength=n),
+                                np.bincount(pt, push * unit[:, 1], minlength=n)])
+
+    def deficit(self, need: np.ndarray, target: float, cap: np.ndarray) -> np.ndarray:
+        """Per polygon, the largest ``min(need, cap) - gap`` over the points (-inf where none is short)."""
+        pt, ob, g, _ = self.pairs(target + 1e-9)
+        out = np.full(self.polygons.n_owners, -np.inf)
+        np.maximum.at(out, ob, np.minimum(need[pt], cap[ob]) - g)
+        return out
+
+
+def _polygon_pinch_caps(polygons, clearance_m: float, centers: np.ndarray, radii: np.ndarray,
+                        target: float) -> tuple[np.ndarray, np.ndarray]:
+    """(circle caps factor, polygon caps): :func:`_pinch_caps` across polygons and circles.
+
+    A gap narrower than ``3 target`` between two inflated polygons, or an inflated polygon
+    and an inflated disc, caps the clearance asked near both at a third of it. Gaps inside
+    one polygon (or one map component) are not pinches here. Returns the caps of the
+    circles (K_c,) from polygons alone and of the polygons (K_p,).
+    """
+    from .polygons import owner_gaps, point_signed_distance
+
+    cap_p = np.full(polygons.n_owners, float(target))
+    cap_c = np.full(len(centers), float(target))
+    if target <= 0:
+        return cap_c, cap_p
+    gap = owner_gaps(polygons, 2.0 * clearance_m + 3.0 * target) - 2.0 * clearance_m
+    cap_p = np.where((gap > 0) & np.isfinite(gap), np.minimum(cap_p, gap / 3.0), cap_p)
+    if len(centers):
+        reach = float(radii.max()) + clearance_m + 3.0 * target
+        cgap = point_signed_distance(centers, polygons, cap_m=reach) - radii[:, None] - clearance_m
+        pinch = np.where((cgap > 0) & np.isfinite(cgap), cgap / 3.0, np.inf)
+        cap_c = np.minimum(cap_c, pinch.min(axis=1))
+        cap_p = np.minimum(cap_p, pinch.min(axis=0))
+    return cap_c, cap_p
+
+
+def _push_polygons(scenario: Scenario):
+    """The polygons the smoothing pushes away from: the user's, then the map's obstacle cells
+    merged into components (:attr:`toolkit.maps.OccupancyGrid.polygons`), one offset each."""
+    from .polygons import PolygonSet
+
+    grid = scenario.occupancy_grid
+    polys = tuple(scenario.polygons) + (tuple(grid.polygons) if grid is not None else ())
+    return PolygonSet.from_polygons(polys) if polys else None
+
+
 def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float = 0.05,
                 clearance_target_m: float = 2e-3, min_smoothing_m: float = 2e-3,
                 max_offset_iter: int = 12, require_valid: bool = True) -> SmoothedPath:
@@ -427,7 +500,7 @@ def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float 
     kinks = _turning_angles(p)
     max_kink = float(kinks.max()) if len(kinks) else 0.0
 
-    local = None
+    local, polys = None, None
     if scenario is not None:
         local = scenario.with_changes(start_m=(float(p[0, 0]), float(p[0, 1])),
                                       goal_m=(float(p[-1, 0]), float(p[-1, 1])))
@@ -436,8 +509,9 @@ def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float 
             raise ValueError(f"the planned path is not valid: {planned_cert.reason}")
         centers = local.centers_m
         radii = local.inflated_radii_m
+        polys = _push_polygons(local)
         if not planned_cert.valid:  # do not "repair" an invalid path by pushing it around
-            centers, radii = centers[:0], radii[:0]
+            centers, radii, polys = centers[:0], radii[:0], None
             notes_invalid = f"planned path not valid ({planned_cert.reason}): smoothed without offsets"
         else:
             notes_invalid = ""
@@ -451,11 +525,18 @@ def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float 
         data = np.column_stack([np.interp(u, s_p, p[:, 0]), np.interp(u, s_p, p[:, 1])])
         sigma_n = sigma / (u[1] - u[0])
         offsets = np.zeros(len(centers)) if local is not None and len(centers) else np.zeros(0)
+        poly_offsets = np.zeros(polys.n_owners) if local is not None and polys is not None else np.zeros(0)
         inset = 0.0
         iterations = 0
         if local is not None and len(centers):
             near_data = _NearPairs(data, centers, radii)
             caps = _pinch_caps(centers, radii, target)
+        if poly_offsets.size:
+            near_poly = _NearPolygons(data, polys, local.clearance_m)
+            caps_from_polys, poly_caps = _polygon_pinch_caps(polys, local.clearance_m, centers, radii, target)
+            if len(centers):
+                caps = np.minimum(caps, caps_from_polys)
+        if (local is not None and len(centers)) or poly_offsets.size:
             # clearance asked of the smoothed curve: the target, ramped down to 0 at the two
             # ends (an end may itself touch an inflated obstacle)
             ramp = max(3.0 * sigma, 0.01)
@@ -464,6 +545,8 @@ def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float 
             target_pts = data
             if offsets.size and np.any(offsets > 0):
                 target_pts = data + near_data.push(offsets)
+            if poly_offsets.size and np.any(poly_offsets > 0):
+                target_pts = target_pts + near_poly.push(poly_offsets)
             if inset > 0:
                 target_pts = np.clip(target_pts, lo + inset, hi - inset)
             if target_pts is not data:
@@ -477,6 +560,12 @@ def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float 
                 short = deficit > 0
                 if np.any(short):
                     offsets = np.where(short, offsets + 1.2 * deficit, offsets)
+                    changed = True
+            if poly_offsets.size:
+                deficit = _NearPolygons(sm, polys, local.clearance_m).deficit(need, target, poly_caps)
+                short = deficit > 0
+                if np.any(short):
+                    poly_offsets = np.where(short, poly_offsets + 1.2 * deficit, poly_offsets)
                     changed = True
             out = max(float(np.max(lo - sm)), float(np.max(sm - hi)))
             if out > 0:  # left the bounds: move the points near them inward
@@ -501,7 +590,7 @@ def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float 
         sigma /= 2.0
     dev = float(np.max(np.hypot(*(sm - data).T)))
     return SmoothedPath(curve=curve, polyline=dense, certificate=cert, max_deviation_m=dev,
-                        smoothing_m=sigma, offset_m=float(offsets.max()) if offsets.size else 0.0,
+                        smoothing_m=sigma, offset_m=float(np.max(np.r_[0.0, offsets, poly_offsets])),
                         planned_length_m=planned_len, max_kink_rad=max_kink, iterations=iterations,
                         notes=tuple(notes))
 
