@@ -69,3 +69,51 @@ def test_map_legend_has_the_clearance_ring_and_every_path(tmp_path):
     out = tmp_path / "map.png"
     plot_paths(scen, {"straight": path}, path=out)  # saved without pyplot's figure manager
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def _pixel_grey(fig, ax, x_m, y_m):
+    """Grey level (0..255) of the rendered figure at the world point (x_m, y_m)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    rgba = np.asarray(canvas.buffer_rgba())
+    px, py = ax.transData.transform((x_m, y_m))
+    return float(rgba[int(rgba.shape[0] - py), int(px), :3].mean())
+
+
+def test_grid_is_drawn_at_its_origin_and_resolution_y_up():
+    from toolkit.maps import OccupancyGrid
+    from toolkit.plot import GridShades, draw_grid
+
+    # 2 rows x 3 cols of 0.5 m at origin (1, 2); row 0 is the bottom: occupied, free, unknown
+    cells = np.array([[True, False, True], [False, False, False]])
+    unknown = np.array([[False, False, True], [False, False, False]])
+    grid = OccupancyGrid(cells=cells, resolution_m=0.5, origin_m=(1.0, 2.0), unknown=unknown)
+    fig = Figure(figsize=(4, 4), dpi=100)
+    ax = fig.subplots()
+    img = draw_grid(ax, grid)
+    ax.set_xlim(0.5, 3.0)
+    ax.set_ylim(1.5, 3.5)
+    assert tuple(img.get_extent()) == (1.0, 2.5, 2.0, 3.0)
+    shades = GridShades()
+    expect = {(1.25, 2.25): shades.occupied, (1.75, 2.25): shades.free, (2.25, 2.25): shades.unknown,
+              (1.25, 2.75): shades.free, (2.25, 2.75): shades.free}
+    for (x, y), level in expect.items():
+        assert abs(_pixel_grey(fig, ax, x, y) - 255 * level) <= 3, (x, y)
+    # near the cell edges: 2 cm inside the occupied cell and 2 cm past it (x = 1.5 is its right edge)
+    assert abs(_pixel_grey(fig, ax, 1.48, 2.25) - 255 * shades.occupied) <= 3
+    assert abs(_pixel_grey(fig, ax, 1.52, 2.25) - 255 * shades.free) <= 3
+    labels = [h.get_label() for h in ax.get_legend_handles_labels()[0]]
+    assert labels == ["occupied cells", "unknown cells (obstacles)"]
+
+
+def test_map_scene_plot_has_grid_polygons_and_paths(tmp_path):
+    scen = load_scenario(bundled_path("office"))
+    ax = plot_paths(scen, {"a": np.array([scen.start_m, scen.goal_m])}, ax=Figure().subplots())
+    assert len(ax.images) == 1 and tuple(ax.images[0].get_extent()) == scen.occupancy_grid.bounds_m
+    room = load_scenario(bundled_path("polygon_room"))
+    ax = plot_paths(room, {"a": np.array([room.start_m, room.goal_m])}, ax=Figure().subplots())
+    filled = [p for p in ax.patches if p.get_label() == "polygon" or type(p).__name__ == "PathPatch"]
+    assert len(filled) == len(room.polygons)
+    assert "a" in [t.get_text() for t in ax.get_legend().get_texts()]

@@ -1,5 +1,9 @@
 """Figures: scenario maps with paths, convergence curves, wheel profiles.
 
+A scenario is drawn with its occupancy grid (free, unknown and occupied cells in three
+shades, at the map's origin and resolution, y up), its polygons and circles (with the
+clearance outline) under the paths.
+
 Every plot function takes ``ax=`` (``axes=`` for several panels), draws on it and returns
 it. Without one, it makes its own figure: through pyplot (so a notebook shows it) unless it
 only saves to ``path``, where a bare :class:`matplotlib.figure.Figure` is used. The library
@@ -8,13 +12,14 @@ never chooses a matplotlib backend; pyplot picks its own (Agg when there is no d
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from typing import Mapping
 
 import numpy as np
 
 from .scenario import Scenario
 
-__all__ = ["draw_scenario", "plot_paths", "plot_convergence", "plot_wheel_profile", "save_figure"]
+__all__ = ["draw_scenario", "draw_grid", "draw_polygons", "GridShades", "plot_paths", "plot_convergence", "plot_wheel_profile", "save_figure"]
 
 
 def _plt():
@@ -33,14 +38,76 @@ def _new_axes(path, nrows: int = 1, figsize=(6, 4), **kw):
     return _plt().subplots(nrows, 1, figsize=figsize, **kw)
 
 
+@dataclass(frozen=True)
+class GridShades:
+    """Grey levels (0 black .. 1 white) of the occupancy grid's cells in a plot."""
+
+    free: float = 1.0
+    unknown: float = 0.78
+    occupied: float = 0.25
+
+
+def draw_grid(ax, grid, *, shades: GridShades = GridShades(), legend: bool = True):
+    """The occupancy grid (:class:`toolkit.maps.OccupancyGrid`) as an image on ``ax`` (m).
+
+    Each cell is drawn over its exact square: the image spans the grid's
+    ``bounds_m`` (origin = lower-left corner of the lower-left cell, ``resolution_m``
+    per cell), row 0 at the bottom (y up), without interpolation. Free, unknown and
+    occupied cells get the grey levels of ``shades``; ``legend`` adds labelled proxies for
+    the occupied and (if any) unknown cells. Returns the image.
+    """
+    cells = np.asarray(grid.cells, dtype=bool)
+    unknown = np.zeros_like(cells) if grid.unknown is None else np.asarray(grid.unknown, dtype=bool)
+    grey = np.where(cells, np.where(unknown, shades.unknown, shades.occupied), shades.free)
+    xmin, xmax, ymin, ymax = grid.bounds_m
+    img = ax.imshow(grey, cmap="gray", vmin=0.0, vmax=1.0, origin="lower", extent=(xmin, xmax, ymin, ymax),
+                    interpolation="nearest", zorder=0)
+    if legend:  # empty proxy patches: an image carries no legend entry
+        from matplotlib.patches import Rectangle
+
+        for shade, what, present in ((shades.occupied, "occupied cells", (cells & ~unknown).any()),
+                                     (shades.unknown, "unknown cells (obstacles)", unknown.any())):
+            if present:
+                ax.add_patch(Rectangle((xmin, ymin), 0.0, 0.0, facecolor=str(shade), edgecolor="0.5", label=what))
+    return img
+
+
+def draw_polygons(ax, polygons, clearance_m: float = 0.0):
+    """Polygons (with holes) filled on ``ax``, and their clearance outline when shapely is present."""
+    from matplotlib.patches import PathPatch
+    from matplotlib.path import Path as MplPath
+
+    for i, poly in enumerate(polygons):
+        verts, codes = [], []
+        for ring in poly.rings:
+            ring = np.asarray(ring)
+            verts += [*ring, ring[0]]
+            codes += [MplPath.MOVETO] + [MplPath.LINETO] * (len(ring) - 1) + [MplPath.CLOSEPOLY]
+        ax.add_patch(PathPatch(MplPath(verts, codes), color="0.35", zorder=1, label="polygon" if i == 0 else None))
+        if clearance_m > 0:
+            try:
+                import shapely
+            except ImportError:  # the outline is a nicety: without the maps extra, none
+                continue
+            grown = shapely.Polygon(poly.vertices_m, poly.holes_m).buffer(clearance_m)
+            for j, g in enumerate(getattr(grown, "geoms", [grown])):
+                xy = np.asarray(g.exterior.coords)
+                ax.plot(xy[:, 0], xy[:, 1], ls=":", color="0.35", lw=1, zorder=1,
+                        label=f"polygon clearance {clearance_m:.2f} m" if i == 0 and j == 0 else None)
+
+
 def draw_scenario(ax, scenario: Scenario, *, moving: bool = True):
-    """Bounds, static obstacles (with the clearance ring), start and goal on ``ax`` (m).
+    """Bounds, occupancy grid, polygons, circles (with the clearance ring), start and goal on ``ax`` (m).
 
     The first obstacle, clearance ring and moving obstacle carry a legend label.
     """
     from matplotlib.patches import Circle as CirclePatch
 
     xmin, xmax, ymin, ymax = scenario.bounds_m
+    if scenario.occupancy_grid is not None:
+        draw_grid(ax, scenario.occupancy_grid)
+    if scenario.polygons:
+        draw_polygons(ax, scenario.polygons, scenario.clearance_m)
     ax.set_xlim(xmin, xmax)
     ax.set_ylim(ymin, ymax)
     ax.set_aspect("equal")
