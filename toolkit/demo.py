@@ -1,4 +1,4 @@
-"""``path-toolkit demo``: the whole pipeline on the bundled paper scenario.
+"""``path-toolkit demo``: the whole pipeline on the bundled paper scenario, then on the office map.
 
 Plans with every algorithm (seed 0, the paper's 50 particles x 100 iterations),
 refines each path with CasADi, solves the exact optimum, prints a table and
@@ -6,7 +6,9 @@ writes under the output folder: ``paths.png``, ``convergence.png``, ``runs.csv``
 ``plan_<algorithm>.json``, ``exact.json``, and the wheel profiles of the best refined
 path (toppra, ruckig and the paper's polyfit compared; ``profile_toppra.csv`` and
 ``wheels_toppra.png`` written), and Experiment 2 (the paper's moving obstacle) with the
-three avoidance strategies: ``avoid_<strategy>.csv``, ``.json`` and ``.png``.
+three avoidance strategies: ``avoid_<strategy>.csv``, ``.json`` and ``.png``. Then the
+bundled office map (:func:`_map_section`): the exact optimum, the default refined plan and
+a toppra wheel profile, each with its certificate (``map_*`` files).
 """
 from __future__ import annotations
 
@@ -121,9 +123,71 @@ def run_demo(out_dir: Path) -> int:
     print(f"\nExperiment 2 ({exp2.name}): moving obstacle, safety distance N = {exp2.safety_distance_m:g} m")
     print(_table(["strategy", "actions", "min_dist_m", "N_kept", "static_clear_m", "duration_s", "nominal_s"],
                  av_rows))
+    map_problems = _map_section(out_dir)
     print(f"\nwrote {out_dir}/paths.png, convergence.png, runs.csv, plan_*.json, exact.json, "
-          f"profile_toppra.csv, wheels_toppra.png, avoid_*.csv|json|png")
+          f"profile_toppra.csv, wheels_toppra.png, avoid_*.csv|json|png, map_*.json|png|csv")
     if not all_valid:
         print("path-toolkit demo: some algorithm found no collision-free path", file=sys.stderr)
-        return 1
-    return 0
+    for problem in map_problems:
+        print(f"path-toolkit demo: {problem}", file=sys.stderr)
+    return 0 if all_valid and not map_problems else 1
+
+
+def _map_section(out_dir: Path, scenario_name: str = "office") -> list[str]:
+    """The bundled office map: exact optimum, default refined plan, a toppra wheel profile.
+
+    Prints a table with each result's certificate and writes ``map_exact.json``,
+    ``map_plan.json``, ``map_paths.png`` (the grid under the paths) and
+    ``map_profile_toppra.csv``. The profile times the refined plan when it is
+    certified valid, else the exact optimum (and says which). Returns the problems
+    found (empty when every result is valid).
+    """
+    from .bundled import bundled_path
+    from .exact import exact_shortest_path
+    from .export import write_json_atomic
+    from .planning import plan
+    from .plot import plot_paths
+    from .profile import make_profile, write_profile_csv
+    from .provenance import provenance
+    from .scenario import load_scenario
+
+    scen = load_scenario(bundled_path(scenario_name))
+    grid = scen.occupancy_grid
+    print(f"\nmap scene {scen.name}: {grid.shape[1]} x {grid.shape[0]} cells of {grid.resolution_m:g} m, "
+          f"clearance {scen.clearance_m:g} m, start {scen.start_m} m, goal {scen.goal_m} m")
+    exact = exact_shortest_path(scen)
+    write_json_atomic(out_dir / "map_exact.json", {"scenario": scen.name, "length_m": exact.length_m,
+                                                   "path_m": exact.path_m.tolist(), **provenance(scen)})
+    res = plan(scen, "hgamcpso", seed=0, refine=True)
+    write_json_atomic(out_dir / "map_plan.json", res.to_dict())
+    problems = []
+    rows = [["exact optimum", f"{exact.length_m:.4f}", "1.00000", "yes" if exact.certificate.valid else "NO",
+             f"{exact.certificate.min_clearance_m:.2e}"]]
+    paths = {f"exact {exact.length_m:.3f} m": exact.path_m}
+    stages = [("hgamcpso", res.valid, res.length_m, res.path_m, res.certificate.min_clearance_m)]
+    reason = res.certificate.reason
+    if res.refined is not None:
+        stages.append(("hgamcpso refined" if res.refined.refined else "refine kept the plan", res.refined.valid, res.refined.length_m, res.refined.path_m,
+                       res.refined.min_clearance_m))
+        reason = res.refined.reason or reason
+    for label, valid, length, path_m, clearance in stages:
+        rows.append([label, f"{length:.4f}", f"{length / exact.length_m:.5f}" if valid else "-",
+                     "yes" if valid else "NO", f"{clearance:.2e}"])
+        paths[f"{label} {length:.3f} m{'' if valid else ' (NOT valid)'}"] = path_m
+    if not res.best_valid:
+        problems.append(f"{scen.name}: the refined plan is not valid ({reason})")
+    print(_table(["path", "length_m", "length/exact", "valid", "min_clear_m"], rows))
+    plot_paths(scen, paths, title=f"{scen.name}: plan, refined, exact", path=out_dir / "map_paths.png")
+
+    timed, which = (res.best_path_m, "the refined plan") if res.best_valid else (exact.path_m, "the exact optimum")
+    prof, check, info = make_profile(timed, scen, "toppra")
+    write_profile_csv(prof, out_dir / "map_profile_toppra.csv")
+    ex = info["executed"]
+    print(f"toppra wheel profile of {which}: {len(prof)} rows at Ts = {scen.robot.sample_time_s:g} s, "
+          f"{prof.duration_s:.1f} s, peak wheel {check.max_wheel_speed_mps:.3f} m/s, "
+          f"{check.max_wheel_accel_mps2:.3f} m/s^2; executed motion (exact arcs of the wheel speeds) "
+          f"min clearance {ex['min_clearance_m']:.4f} m, goal error {ex['goal_error_m']:.4f} m: "
+          f"{'certified' if check.ok else 'NOT valid: ' + '; '.join(check.reasons)}")
+    if not check.ok:
+        problems.append(f"{scen.name}: the wheel profile is not valid ({'; '.join(check.reasons)})")
+    return problems
