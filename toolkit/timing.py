@@ -14,7 +14,9 @@ Pipeline
    and the exact optimum hugs the inflated obstacles, so points of the planned path
    near an obstacle are first pushed outward (per obstacle ``k`` by ``m_k exp(-g / (8
    m_k))``, ``g`` the point's clearance: smooth, and it keeps every pushed clearance
-   ``>= m_k``), with ``m_k`` found by a short fixed-point iteration until the smoothed curve
+   ``>= m_k``; away from a circle's centre, or from the nearest edge or vertex of a
+   polygon or of a connected component of the map's obstacle cells, by its exact
+   distance), with ``m_k`` found by a short fixed-point iteration until the smoothed curve
    keeps ``clearance_target_m`` (ramped to 0 at the two ends, which may touch an
    obstacle); if the curve still fails the certificate the smoothing length is halved
    (down to ``min_smoothing_m``). The returned curve is certified valid (or a
