@@ -75,3 +75,31 @@ def test_cli_profile_office_from_exact(tmp_path, capsys):
     assert code == 1 and "not collision-free" in err and "map cell" in err
     pts = executed_samples(read_csv(tmp_path / "f.csv"), load_scenario(SCENES["office"]).robot.wheel_base_m)
     assert independent_clearance(pts, SCENES["office"]) < 0  # and it really is not
+
+
+def test_boundary_directions_match_shapely():
+    """Signed distance and nearest boundary point against shapely, on the polygon room's shapes."""
+    import shapely
+
+    from toolkit.polygons import PolygonSet, boundary_directions
+
+    sc = load_scenario(SCENES["polygon_room"])
+    obst = PolygonSet.from_polygons(sc.polygons)
+    pts = np.random.default_rng(3).uniform((0, 0), (10, 8), size=(3000, 2))
+    reach = 0.7
+    pt, owner, signed, unit = boundary_directions(pts, obst, reach)
+    shapes = [shapely.Polygon(p.vertices_m) for p in sc.polygons]
+    for k, g in enumerate(shapes):
+        d = shapely.distance(g.exterior, shapely.points(pts))  # distance to the boundary
+        inside = shapely.contains(g, shapely.points(pts))
+        want = np.flatnonzero(d <= reach)
+        got = pt[owner == k]
+        assert set(got.tolist()) == set(want.tolist())
+        sel = owner == k
+        order = np.argsort(pt[sel])
+        s_k, u_k, i_k = signed[sel][order], unit[sel][order], pt[sel][order]
+        assert np.allclose(np.abs(s_k), d[i_k], atol=1e-12)
+        assert np.array_equal(s_k < 0, inside[i_k] & (d[i_k] > 0))
+        # stepping along the direction by |d| from the nearest point gives the point back
+        foot = pts[i_k] - u_k * s_k[:, None]
+        assert np.allclose(shapely.distance(g.exterior, shapely.points(foot)), 0.0, atol=1e-9)

@@ -632,7 +632,12 @@ def polygon_penetration(paths_m: np.ndarray, obst: PolygonSet, clearance_m: floa
     return np.maximum(clearance_m - sd.min(axis=1), 0.0).sum(axis=1)
 
 
-def boundary_directions(points_m: np.ndarray, obst: PolygonSet, reach_m: float):
+#: (point x edge) pairs, and points, per block of :func:`boundary_directions`.
+_BLOCK_PAIRS = 1 << 20
+_BLOCK_POINTS = 512
+
+
+def boundary_directions(points_m: np.ndarray, obst: PolygonSet, reach_m: float, *, outside_known: bool = False):
     """Nearest boundary point of each obstacle within ``reach_m`` of each point (m).
 
     Returns ``(point, owner, signed_m, unit)`` over the (point, obstacle) pairs whose
@@ -640,32 +645,54 @@ def boundary_directions(points_m: np.ndarray, obst: PolygonSet, reach_m: float):
     inside) and the unit vector along which it grows fastest (away from the nearest
     boundary point outside, towards it inside; the edge's outward normal on the
     boundary). Used to push a path away from polygons as from circle centres.
+    ``outside_known``: the caller knows that no point lies inside any obstacle (e.g.
+    the points of a certified path); the even-odd inside test is then skipped.
+    Blocks of consecutive points are measured against the edges near their bounding
+    box, dense in numpy, so a large ``reach_m`` costs at most points x edges.
     """
     p = np.asarray(points_m, dtype=float).reshape(-1, 2)
     empty = (np.zeros(0, int), np.zeros(0, int), np.zeros(0), np.zeros((0, 2)))
     if obst.n_owners == 0 or len(p) == 0 or not reach_m >= 0:
         return empty
-    qi, ei = obst.candidate_pairs(p - reach_m, p + reach_m)
-    if len(qi) == 0:
+    by_owner = np.argsort(obst.edge_owner, kind="stable")
+    e_a, e_b, e_own = obst.edge_start_m[by_owner], obst.edge_end_m[by_owner], obst.edge_owner[by_owner]
+    e_lo, e_hi = np.minimum(e_a, e_b), np.maximum(e_a, e_b)
+    # short blocks: consecutive points (a path) then have a small box, and few edges near it
+    block = max(1, min(_BLOCK_PAIRS // obst.n_edges, _BLOCK_POINTS))
+    parts = []
+    for s in range(0, len(p), block):
+        q = p[s:s + block]
+        near = np.flatnonzero(np.all((e_lo <= q.max(axis=0) + reach_m) & (e_hi >= q.min(axis=0) - reach_m), axis=1))
+        if len(near) == 0:
+            continue
+        a, d = e_a[near], e_b[near] - e_a[near]
+        dd = np.sum(d * d, axis=1)
+        w = q[:, None, :] - a[None]
+        t = np.clip(np.einsum("bek,ek->be", w, d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+        rel = w - t[..., None] * d
+        dist = np.hypot(rel[..., 0], rel[..., 1])  # (B, E_near), edges grouped by owner
+        own = e_own[near]
+        starts = np.flatnonzero(np.r_[True, own[1:] != own[:-1]])
+        lowest = np.minimum.reduceat(dist, starts, axis=1)  # (B, owners near)
+        at_min = (dist == np.repeat(lowest, np.diff(np.r_[starts, len(own)]), axis=1)) & (dist <= reach_m)
+        rows, cols = np.nonzero(at_min)
+        key = rows * obst.n_owners + own[cols]
+        _, first = np.unique(key, return_index=True)  # one nearest edge per (point, owner)
+        rows, cols = rows[first], cols[first]
+        normal = np.column_stack([d[cols, 1], -d[cols, 0]]) / np.sqrt(np.where(dd[cols] > 0, dd[cols], 1.0))[:, None]
+        parts.append((rows + s, own[cols], dist[rows, cols], rel[rows, cols], normal))
+    if not parts:
         return empty
-    a, b = obst.edge_start_m[ei], obst.edge_end_m[ei]
-    d = b - a
-    dd = np.sum(d * d, axis=1)
-    t = np.clip(np.sum((p[qi] - a) * d, axis=1) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
-    rel = p[qi] - (a + t[:, None] * d)
-    dist = np.hypot(rel[:, 0], rel[:, 1])
-    near = dist <= reach_m
-    qi, ei, rel, dist, d, dd = qi[near], ei[near], rel[near], dist[near], d[near], dd[near]
-    owner = obst.edge_owner[ei]
-    key = qi * obst.n_owners + owner
-    order = np.lexsort((dist, key))  # the nearest edge of each (point, owner) first
-    first = order[np.r_[True, key[order][1:] != key[order][:-1]]] if len(order) else order
-    qi, owner, rel, dist, d, dd = qi[first], owner[first], rel[first], dist[first], d[first], dd[first]
-    normal = np.column_stack([d[:, 1], -d[:, 0]]) / np.sqrt(np.where(dd > 0, dd, 1.0))[:, None]
+    pt, owner, dist, rel, normal = (np.concatenate(x) for x in zip(*parts))
+    if len(pt) == 0:
+        return empty
     unit = np.where((dist > 0)[:, None], rel / np.where(dist > 0, dist, 1.0)[:, None], normal)
-    inside = _inside(obst, p[qi])[np.arange(len(qi)), owner] if len(qi) else np.zeros(0, bool)
+    if outside_known:
+        return pt, owner, dist, unit
+    uniq, back = np.unique(pt, return_inverse=True)
+    inside = _inside(obst, p[uniq])[back, owner]
     sign = np.where(inside, -1.0, 1.0)
-    return qi, owner, sign * dist, sign[:, None] * unit
+    return pt, owner, sign * dist, sign[:, None] * unit
 
 
 def owner_gaps(obst: PolygonSet, reach_m: float) -> np.ndarray:

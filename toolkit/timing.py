@@ -399,15 +399,18 @@ class _NearPolygons:
     """Point-polygon pairs (exact nearest boundary points, :func:`toolkit.polygons.boundary_directions`):
     the polygon counterpart of :class:`_NearPairs`, gaps measured from the inflated polygons."""
 
-    def __init__(self, points: np.ndarray, polygons, clearance_m: float):
+    def __init__(self, points: np.ndarray, polygons, clearance_m: float, outside_known: bool = False):
         self.points, self.polygons, self.clearance_m = points, polygons, float(clearance_m)
+        self.outside_known = outside_known  # points of the certified planned path
+        self._cached = (-1.0, None)  # (reach, pairs) of the fixed points, reused by push
 
     def pairs(self, reach: float):
         """(point index, polygon index, gap, unit outward direction) of the pairs whose gap
         (signed distance - clearance) is at most ``reach`` (m)."""
         from .polygons import boundary_directions
 
-        pt, ob, signed, unit = boundary_directions(self.points, self.polygons, self.clearance_m + reach)
+        pt, ob, signed, unit = boundary_directions(self.points, self.polygons, self.clearance_m + reach,
+                                                   outside_known=self.outside_known)
         return pt, ob, signed - self.clearance_m, unit
 
     def push(self, offsets: np.ndarray) -> np.ndarray:
@@ -415,7 +418,10 @@ class _NearPolygons:
         n = len(self.points)
         if not np.any(offsets > 0):
             return np.zeros((n, 2))
-        pt, ob, g, unit = self.pairs(_PUSH_DECAY * _PUSH_CUTOFF * float(offsets.max()))
+        reach = _PUSH_DECAY * _PUSH_CUTOFF * float(offsets.max())
+        if self._cached[0] < reach:  # the offsets grow over the iterations: measure ahead
+            self._cached = (2.0 * reach, self.pairs(2.0 * reach))
+        pt, ob, g, unit = self._cached[1]
         m = offsets[ob]
         keep = (m > 0) & (g <= _PUSH_DECAY * _PUSH_CUTOFF * m)
         pt, ob, g, unit, m = pt[keep], ob[keep], g[keep], unit[keep], m[keep]
@@ -534,7 +540,7 @@ def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float 
             near_data = _NearPairs(data, centers, radii)
             caps = _pinch_caps(centers, radii, target)
         if poly_offsets.size:
-            near_poly = _NearPolygons(data, polys, local.clearance_m)
+            near_poly = _NearPolygons(data, polys, local.clearance_m, outside_known=True)
             caps_from_polys, poly_caps = _polygon_pinch_caps(polys, local.clearance_m, centers, radii, target)
             if len(centers):
                 caps = np.minimum(caps, caps_from_polys)
