@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import pytest
+from pending import demo_fails_only_on_the_map_plan
 
 from toolkit.cli import main
 
@@ -134,11 +135,7 @@ def test_profile_bad_inputs_exit_2(write_json, tmp_path):
 def test_demo_runs_the_pipeline(tmp_path):
     out = tmp_path / "demo"
     r = run_cli("demo", "--out", out)
-    problems = r.stderr.strip().splitlines()
-    # plan(..., refine=True) on maps is being made valid on another branch (mapplan); until then
-    # the demo says so and exits 1, and that must be its only problem
-    map_plan_only = r.returncode == 1 and problems and all(
-        p.startswith("path-toolkit demo: office: the refined plan is not valid") for p in problems)
+    map_plan_only = demo_fails_only_on_the_map_plan(r.returncode, r.stderr)  # until mapplan lands
     assert r.returncode == 0 or map_plan_only, r.stderr
     for name in ("paths.png", "convergence.png", "runs.csv", "exact.json", "profile_toppra.csv", "wheels_toppra.png",
                  "plan_hgamcpso.json", "avoid_auto.csv", "avoid_rescale.json", "avoid_replan.png",

@@ -4,15 +4,13 @@ import re
 from pathlib import Path
 
 import pytest
+from pending import NOTEBOOK_PENDING
 
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
 MARKER = "NOTEBOOK CHECKS PASSED"
 # notebooks not yet given a last cell of checks (none now)
 NOT_CONVERTED: set[str] = set()
-# a check that waits on work in progress elsewhere: notebook -> the assertion message. Only
-# that assertion failing (the last check before the marker, so every other one ran) is an xfail.
-PENDING = {"05_maps.ipynb": "the refined plan is certified valid for every seed"}  # plan on maps (mapplan)
 
 
 def _stream_text(cell) -> str:
@@ -36,7 +34,7 @@ def test_notebook_runs(path, tmp_path, monkeypatch):
     try:
         NotebookClient(nb, timeout=300, kernel_name="python3", resources={"metadata": {"path": str(cwd)}}).execute()
     except CellExecutionError as exc:
-        pending = PENDING.get(path.name)
+        pending = NOTEBOOK_PENDING.get(path.name)
         plain = re.sub(r"\x1b\[[0-9;]*m", "", str(exc))  # the traceback is ANSI-coloured
         if pending and f"AssertionError: {pending}" in plain:
             pytest.xfail(f"{path.name}: pending check: {pending}")

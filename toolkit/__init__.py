@@ -32,7 +32,8 @@ _EXPORTS = {
     "run_avoidance": "avoid.simulator", "nominal_trajectory": "avoid.nominal", "random_encounter": "avoid.study",
     "AvoidanceController": "avoid.controller", "AvoidanceSettings": "avoid.types",
     "run_encounters": "avoid.study", "encounter_table": "avoid.study", "STUDY_STRATEGIES": "avoid.study",
-    "draw_scenario": "plot", "plot_paths": "plot", "plot_convergence": "plot", "plot_wheel_profile": "plot",
+    "draw_scenario": "plot", "draw_grid": "plot", "plot_paths": "plot", "plot_convergence": "plot",
+    "plot_wheel_profile": "plot",
     "plot_avoidance": "avoid.plot", "plot_snapshots": "avoid.plot",
     "avoidance_animation": "avoid.animate", "write_animation": "avoid.animate",
 }

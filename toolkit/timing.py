@@ -440,7 +440,7 @@ class _NearPolygons:
 
 def _polygon_pinch_caps(polygons, clearance_m: float, centers: np.ndarray, radii: np.ndarray,
                         target: float) -> tuple[np.ndarray, np.ndarray]:
-    """(circle caps factor, polygon caps): :func:`_pinch_caps` across polygons and circles.
+    """(circle caps, polygon caps): :func:`_pinch_caps` across polygons and circles.
 
     A gap narrower than ``3 target`` between two inflated polygons, or an inflated polygon
     and an inflated disc, caps the clearance asked near both at a third of it. Gaps inside
