@@ -136,11 +136,14 @@ def test_demo_runs_the_pipeline(tmp_path):
     r = run_cli("demo", "--out", out)
     assert r.returncode == 0, r.stderr
     for name in ("paths.png", "convergence.png", "runs.csv", "exact.json", "profile_toppra.csv", "wheels_toppra.png",
-                 "plan_hgamcpso.json", "avoid_auto.csv", "avoid_rescale.json", "avoid_replan.png"):
+                 "plan_hgamcpso.json", "avoid_auto.csv", "avoid_rescale.json", "avoid_replan.png",
+                 "map_exact.json", "map_plan.json", "map_paths.png", "map_profile_toppra.csv"):
         assert (out / name).stat().st_size > 100, name
+    assert "map scene office" in r.stdout and "certified" in r.stdout.split("map scene office")[1]
+    map_plan = json.loads((out / "map_plan.json").read_text())
+    assert map_plan["refined"]["valid"] is True
     assert "exact optimum" in r.stdout and "hgamcpso" in r.stdout
     assert (out / "profile_toppra.csv").read_text().splitlines()[0] == PROFILE_HEADER
-    import json
 
     records = [json.loads((out / f).read_text()) for f in ("exact.json", "plan_hgamcpso.json", "avoid_auto.json")]
     assert len({d["scenario_sha256"] for d in records[:2]}) == 1 and all("toolkit_version" in d for d in records)

@@ -239,6 +239,7 @@ def test_installed_wheel_runs_from_anywhere(installed_wheel, tmp_path):
 
     r = _run_installed(target, tmp_path, "-m", "toolkit", "demo", "--out", "X")
     assert r.returncode == 0, r.stderr
-    for name in ("paths.png", "convergence.png", "exact.json", "profile_toppra.csv", "avoid_auto.json"):
+    for name in ("paths.png", "convergence.png", "exact.json", "profile_toppra.csv", "avoid_auto.json",
+                 "map_paths.png", "map_profile_toppra.csv"):
         assert (tmp_path / "X" / name).stat().st_size > 100, name
     assert not (tmp_path / "data").exists()

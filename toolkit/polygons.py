@@ -49,6 +49,8 @@ __all__ = [
     "segments_clear",
     "segment_segment_distance",
     "arc_segment_distance",
+    "boundary_directions",
+    "owner_gaps",
 ]
 
 #: Pairs (segments x edges) above which the bounding-box tree is used.
@@ -891,3 +893,83 @@ def interior_point(polygon: Polygon) -> np.ndarray:
     gap = float(_point_segment_distance(mid[None], e0[others], e1[others]).min())
     inward = np.array([-d[k, 1], d[k, 0]]) / length[k]
     return mid + inward * 0.1 * min(gap, float(length[k]))
+#: (point x edge) pairs, and points, per block of :func:`boundary_directions`.
+_BLOCK_PAIRS = 1 << 20
+_BLOCK_POINTS = 512
+
+
+def boundary_directions(points_m: np.ndarray, obst: PolygonSet, reach_m: float, *, outside_known: bool = False):
+    """Nearest boundary point of each obstacle within ``reach_m`` of each point (m).
+
+    Returns ``(point, owner, signed_m, unit)`` over the (point, obstacle) pairs whose
+    boundary lies within ``reach_m`` of the point: the exact signed distance (negative
+    inside) and the unit vector along which it grows fastest (away from the nearest
+    boundary point outside, towards it inside; the edge's outward normal on the
+    boundary). Used to push a path away from polygons as from circle centres.
+    ``outside_known``: the caller knows that no point lies inside any obstacle (e.g.
+    the points of a certified path); the even-odd inside test is then skipped.
+    Blocks of consecutive points are measured against the edges near their bounding
+    box, dense in numpy, so a large ``reach_m`` costs at most points x edges.
+    """
+    p = np.asarray(points_m, dtype=float).reshape(-1, 2)
+    empty = (np.zeros(0, int), np.zeros(0, int), np.zeros(0), np.zeros((0, 2)))
+    if obst.n_owners == 0 or len(p) == 0 or not reach_m >= 0:
+        return empty
+    by_owner = np.argsort(obst.edge_owner, kind="stable")
+    e_a, e_b, e_own = obst.edge_start_m[by_owner], obst.edge_end_m[by_owner], obst.edge_owner[by_owner]
+    e_lo, e_hi = np.minimum(e_a, e_b), np.maximum(e_a, e_b)
+    # short blocks: consecutive points (a path) then have a small box, and few edges near it
+    block = max(1, min(_BLOCK_PAIRS // obst.n_edges, _BLOCK_POINTS))
+    parts = []
+    for s in range(0, len(p), block):
+        q = p[s:s + block]
+        near = np.flatnonzero(np.all((e_lo <= q.max(axis=0) + reach_m) & (e_hi >= q.min(axis=0) - reach_m), axis=1))
+        if len(near) == 0:
+            continue
+        a, d = e_a[near], e_b[near] - e_a[near]
+        dd = np.sum(d * d, axis=1)
+        w = q[:, None, :] - a[None]
+        t = np.clip(np.einsum("bek,ek->be", w, d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+        rel = w - t[..., None] * d
+        dist = np.hypot(rel[..., 0], rel[..., 1])  # (B, E_near), edges grouped by owner
+        own = e_own[near]
+        starts = np.flatnonzero(np.r_[True, own[1:] != own[:-1]])
+        lowest = np.minimum.reduceat(dist, starts, axis=1)  # (B, owners near)
+        at_min = (dist == np.repeat(lowest, np.diff(np.r_[starts, len(own)]), axis=1)) & (dist <= reach_m)
+        rows, cols = np.nonzero(at_min)
+        key = rows * obst.n_owners + own[cols]
+        _, first = np.unique(key, return_index=True)  # one nearest edge per (point, owner)
+        rows, cols = rows[first], cols[first]
+        normal = np.column_stack([d[cols, 1], -d[cols, 0]]) / np.sqrt(np.where(dd[cols] > 0, dd[cols], 1.0))[:, None]
+        parts.append((rows + s, own[cols], dist[rows, cols], rel[rows, cols], normal))
+    if not parts:
+        return empty
+    pt, owner, dist, rel, normal = (np.concatenate(x) for x in zip(*parts))
+    if len(pt) == 0:
+        return empty
+    unit = np.where((dist > 0)[:, None], rel / np.where(dist > 0, dist, 1.0)[:, None], normal)
+    if outside_known:
+        return pt, owner, dist, unit
+    uniq, back = np.unique(pt, return_inverse=True)
+    inside = _inside(obst, p[uniq])[back, owner]
+    sign = np.where(inside, -1.0, 1.0)
+    return pt, owner, sign * dist, sign[:, None] * unit
+
+
+def owner_gaps(obst: PolygonSet, reach_m: float) -> np.ndarray:
+    """(K,) smallest distance (m) between the boundary of each obstacle and that of any
+    other, when below ``reach_m`` (+inf otherwise; 0 where two boundaries touch or cross)."""
+    gap = np.full(obst.n_owners, np.inf)
+    if obst.n_owners < 2:
+        return gap
+    lo = np.minimum(obst.edge_start_m, obst.edge_end_m)
+    hi = np.maximum(obst.edge_start_m, obst.edge_end_m)
+    qi, ei = obst.candidate_pairs(lo - reach_m, hi + reach_m)
+    other = obst.edge_owner[qi] != obst.edge_owner[ei]
+    qi, ei = qi[other], ei[other]
+    if len(qi):
+        d = _segment_segment_distance(obst.edge_start_m[qi], obst.edge_end_m[qi],
+                                      obst.edge_start_m[ei], obst.edge_end_m[ei])
+        d = np.where(d <= reach_m, d, np.inf)
+        np.minimum.at(gap, obst.edge_owner[qi], d)
+    return gap
