@@ -425,7 +425,13 @@ _HAS_SCENARIOS = "scenarios" in build_parser()._subparsers._group_actions[0].cho
 @cli_settings(max(N_CASES // 10, 20))
 @given(args=st.lists(st.sampled_from(["--copy", "", "-", "/dev/null", "x", "--force"]), max_size=3))  # --debug shows tracebacks by design
 def test_scenarios_listing_is_clean(args):
-    code, _, err = run("scenarios", *args)
+    # `--copy x` copies into the working directory: keep it out of the checkout
+    here = os.getcwd()
+    os.chdir(WORK)
+    try:
+        code, _, err = run("scenarios", *args)
+    finally:
+        os.chdir(here)
     assert_clean(code, err)
 
 
