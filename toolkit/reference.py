@@ -41,7 +41,7 @@ from .errors import InputError
 from .geometry import Certificate, certify, path_length, polyline_point_distance
 from .kinematics import body_to_wheel_speeds, wheel_speeds_to_rates
 from .scenario import Robot, Scenario
-from .timing import Curve, TrapezoidLaw, _as_path, path_limits_from_wheels, validate_robot
+from .timing import Curve, TrapezoidLaw, as_path, path_limits_from_wheels, validate_robot
 
 __all__ = [
     "NotMonotoneError",
@@ -222,7 +222,7 @@ def fit_reference(path_m, scenario: Scenario | None = None, *, degree: int = 6, 
     endpoints : ``"pin"`` (through start and goal) or ``"free"`` (plain least squares).
     n_fit : number of points, evenly spaced in arc length, fitted (default max(N, 400)).
     """
-    p = _as_path(path_m)
+    p = as_path(path_m)
     if form not in ("y(x)", "parametric"):
         raise ValueError(f"form must be 'y(x)' or 'parametric', got {form!r}")
     if endpoints not in ("pin", "free"):

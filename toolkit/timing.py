@@ -65,6 +65,7 @@ from .geometry import Certificate, certify, path_length
 from .scenario import Robot, Scenario
 
 __all__ = [
+    "as_path",
     "TimingError",
     "BrakingDistanceError",
     "Curve",
@@ -127,17 +128,21 @@ def validate_robot(robot: Robot) -> Robot:
     return robot
 
 
-def _as_path(path_m) -> np.ndarray:
+def as_path(path_m) -> np.ndarray:
+    """The path as a finite ``(N >= 2, 2)`` float array in m, repeated points dropped.
+
+    Raises :class:`~toolkit.errors.InputError` for a wrong shape, a non-finite point or a
+    path of zero length."""
     p = np.asarray(path_m, dtype=float)
     if p.ndim != 2 or p.shape[1] != 2 or len(p) < 2:
-        raise ValueError(f"path must be an (N >= 2, 2) array in m, got shape {p.shape}")
+        raise InputError(f"path must be an (N >= 2, 2) array in m, got shape {p.shape}")
     if not np.all(np.isfinite(p)):
-        raise ValueError("path has non-finite points")
+        raise InputError("path has non-finite points")
     # drop repeated points (zero-length segments)
     keep = np.concatenate([[True], np.hypot(*np.diff(p, axis=0).T) > 1e-12])
     p = p[keep]
     if len(p) < 2 or path_length(p) <= 1e-9:
-        raise ValueError("path has zero length")
+        raise InputError("path has zero length")
     return p
 
 
@@ -494,7 +499,7 @@ def smooth_path(path_m, scenario: Scenario | None = None, *, smoothing_m: float 
     require_valid : raise :class:`TimingError` if no certified curve is found, and
         ValueError if the planned path itself is not valid.
     """
-    p = _as_path(path_m)
+    p = as_path(path_m)
     sigma = _finite_nonneg(smoothing_m, "smoothing_m")
     target = _finite_nonneg(clearance_target_m, "clearance_target_m")
     planned_len = float(path_length(p))
