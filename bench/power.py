@@ -31,7 +31,8 @@ the first line holds the settings). ``--resume`` skips the (algorithm, seed) pai
 file already holds and refuses a file made with other settings. Chunks are submitted
 in seed order, interleaved across the five algorithms, at most a few in flight, so a
 run stopped early leaves a balanced prefix: the analysis uses seeds 1 .. n_done, the
-seeds every algorithm finished. ``--analyse-only`` prints the tables from the file.
+seeds every algorithm finished. ``--analyse-only`` prints the tables from the file (or
+its gzipped copy).
 
 Runs go to Dask: a ``distributed.LocalCluster`` of ``--workers`` processes here, or
 the scheduler at ``--scheduler`` (a real cluster runs the same code; the workers need
@@ -94,10 +95,16 @@ def settings_header(scenario_path: str, pop_size: int, max_iter: int) -> dict:
 
 def read_rows(path: Path) -> tuple[dict | None, list[dict]]:
     """(settings header, rows) of a rows file; an unterminated last line (a run killed
-    mid-write) is ignored, a repeated (algorithm, seed) keeps its first row."""
+    mid-write) is ignored, a repeated (algorithm, seed) keeps its first row. A ``.gz`` file
+    (an archived copy) is read the same way."""
     if not path.exists():
         return None, []
-    lines = path.read_text().split("\n")
+    if path.suffix == ".gz":
+        import gzip
+
+        lines = gzip.decompress(path.read_bytes()).decode().split("\n")
+    else:
+        lines = path.read_text().split("\n")
     complete = lines[:-1]  # text after the last newline is unfinished
     header, rows, seen = None, [], set()
     for i, line in enumerate(complete):

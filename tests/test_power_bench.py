@@ -4,6 +4,7 @@ Tiny runs (a 6 x 3 optimizer budget) on an in-process Dask client; no timing ass
 """
 from __future__ import annotations
 
+import gzip
 import importlib.util
 import json
 import math
@@ -75,6 +76,9 @@ def test_rows_file_ignores_an_unfinished_last_line_and_repeats(tmp_path):
     got_header, rows = power.read_rows(path)
     assert got_header == header
     assert [(r["algorithm"], r["seed"], r["ratio"]) for r in rows] == [("fa", 1, 1.5), ("ga", 1, math.inf)]
+    archived = tmp_path / "rows.jsonl.gz"
+    archived.write_bytes(gzip.compress(path.read_bytes()))
+    assert power.read_rows(archived) == (header, rows)
 
 
 @pytest.fixture(scope="module")
