@@ -49,11 +49,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .geometry import certify, segment_point_distance
-from .homotopy import winding_signatures
-from .refinement import RefineResult, refine
+from .homotopy import crossing_signatures, winding_signatures
+from .paths import spline_paths
+from .refinement import RefineResult, refine, resample_polyline
 from .scenario import Scenario
+from .screening import taut_bands
 
-__all__ = ["PipelineSettings", "PipelineReport", "class_candidates", "flipped_guesses", "refine_best"]
+__all__ = ["PipelineSettings", "PipelineReport", "class_candidates", "screened_candidates", "flipped_guesses",
+           "refine_best"]
 
 log = logging.getLogger(__name__)
 
@@ -76,9 +79,22 @@ class PipelineSettings:
     flip_feasible_only : refine only flipped guesses that are collision-free.
     restarts : extra short runs of the same algorithm (other seeds, ``restart_iter``
         iterations) whose archives join the class pool (0: none).
+    screen : rank the archive's classes by taut bands (:mod:`toolkit.screening`)
+        before refining (circle scenes only); False: the cost ranking of stage 1.
+    early_calls : cost calls at the start of the run (the initial population and
+        the first, still diverse, generations) kept whole in the screened pool.
+    screen_classes : classes of the pool (best by cost) whose best candidate is banded.
+    band_points, band_iterations : waypoints and shortening steps of each band.
+    band_margin_m : clearance (m) a band keeps; one deeper than ``band_tol_m`` is
+        ranked after every clear band.
+    detours : also band the two-segment paths start -> the start-goal midpoint moved
+        sideways by each of these fractions of |goal - start| -> goal (0: the
+        straight line); they compete with the archive's classes.
+    refine_slack : a screened class is refined only when its band is at most this
+        fraction longer than the shortest band (bands rank classes to ~0.2 %).
     """
 
-    n_classes: int = 3
+    n_classes: int = 2
     per_call: int = 2
     signature_stride: int = 4
     max_flip_refines: int = 3
@@ -87,17 +103,32 @@ class PipelineSettings:
     grow_points: tuple[int, ...] = (6, 8, 12)
     feasible_only: bool = True
     flip_feasible_only: bool = True
-    restarts: int = 6
+    restarts: int = 0
     restart_iter: int = 12
+    screen: bool = True
+    early_calls: int = 24
+    screen_classes: int = 32
+    band_points: int = 24
+    band_iterations: int = 60
+    band_margin_m: float = 1e-3
+    band_tol_m: float = 1e-3
+    detours: tuple[float, ...] = (0.0, -0.25, 0.25)
+    refine_slack: float = 0.005
 
     def __post_init__(self):
-        for name in ("n_classes", "per_call", "signature_stride", "max_flip_refines"):
+        for name in ("n_classes", "per_call", "signature_stride", "max_flip_refines", "early_calls",
+                     "screen_classes", "band_iterations"):
             v = getattr(self, name)
             if int(v) != v or v < (1 if name in ("per_call", "signature_stride") else 0):
                 raise ValueError(f"{name}: must be a non-negative integer (per_call, signature_stride >= 1), got {v}")
         if not (self.touch_m >= 0 and self.flip_gap_m > 0):
             raise ValueError("touch_m must be >= 0 and flip_gap_m > 0")
+        if int(self.band_points) != self.band_points or self.band_points < 3:
+            raise ValueError(f"band_points: must be an integer >= 3, got {self.band_points}")
+        if not (self.band_margin_m >= 0 and self.band_tol_m >= 0):
+            raise ValueError("band_margin_m and band_tol_m must be >= 0")
         object.__setattr__(self, "grow_points", tuple(int(n) for n in self.grow_points))
+        object.__setattr__(self, "detours", tuple(float(d) for d in self.detours))
 
 
 @dataclass(frozen=True)
@@ -147,6 +178,90 @@ def class_candidates(cost, evaluated, settings: PipelineSettings, first_x: np.nd
     return [X[i] for i in first[:max(settings.n_classes, 1)]], len(first)
 
 
+def _screen_pool(evaluated, settings: PipelineSettings, first_x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(X, cost) of the screened pool: the answer (cost -inf, so it leads its class), every
+    candidate of the first ``early_calls`` cost calls, the best ``per_call`` of each later one."""
+    xs, fs = [first_x[None]], [np.array([-np.inf])]
+    for j, (X, f, _) in enumerate(evaluated):
+        if j >= settings.early_calls and len(f) > settings.per_call:
+            idx = np.argpartition(f, settings.per_call - 1)[:settings.per_call]
+            X, f = X[idx], f[idx]
+        xs.append(X)
+        fs.append(f)
+    return np.concatenate(xs), np.concatenate(fs)
+
+
+def _distinct_bands(order: np.ndarray, length_m: np.ndarray, count: int) -> list[int]:
+    """The first ``count`` of ``order`` whose band lengths differ (relative 1e-4): classes
+    whose bands are equally long went taut onto the same path."""
+    picked: list[int] = []
+    for i in order:
+        if all(abs(length_m[i] - length_m[j]) > 1e-4 * length_m[j] for j in picked):
+            picked.append(int(i))
+        if len(picked) == count:
+            break
+    return picked
+
+
+def screened_candidates(cost, evaluated, settings: PipelineSettings, first_x: np.ndarray):
+    """Initial guesses of the classes whose taut bands are shortest.
+
+    The pool's classes (crossing signatures of its paths sampled at
+    ``n_samples / signature_stride`` points) are ranked by their best candidate's
+    cost; the best candidate of each of the first ``screen_classes``, and the
+    ``detours``, are banded (:func:`toolkit.screening.taut_bands`) and the clear
+    bands ranked by length. Kept: up to ``n_classes`` distinct bands no longer than
+    (1 + ``refine_slack``) times the shortest. Returns ([(band waypoints (M, 2),
+    the path it came from (S, 2), is the answer's class)], classes seen); an empty
+    list when no band got clear.
+    """
+    sc = cost.scenario
+    X, f = _screen_pool(evaluated, settings, first_x)
+    X = X[np.argsort(f, kind="stable")]
+    paths = spline_paths(sc.start_m, sc.goal_m, X.reshape(len(X), cost.n_points, 2),
+                         max(cost.n_samples // settings.signature_stride, 2))
+    sig = crossing_signatures(paths, sc.start_m, sc.goal_m, sc.centers_m)
+    _, first = np.unique(sig, axis=0, return_index=True)
+    reps = np.sort(first)[:max(settings.screen_classes, 1)]  # classes by their best cost
+    batch = np.concatenate([paths[reps], detour_paths(sc, settings.detours, paths.shape[1])])
+    bands = taut_bands(batch, sc, n_points=settings.band_points, iterations=settings.band_iterations,
+                       margin_m=settings.band_margin_m)
+    L = bands.length_m
+    clear = bands.penetration_m <= settings.band_tol_m
+    ranked = np.flatnonzero(clear)[np.argsort(L[clear], kind="stable")]
+    picked = _distinct_bands(ranked, L, max(settings.n_classes, 1))
+    picked = [i for i in picked if L[i] <= L[picked[0]] * (1.0 + settings.refine_slack)]
+    full = lambda i: cost.paths(X[reps[i]][None])[0] if i < len(reps) else batch[i]  # noqa: E731
+    return [(bands.waypoints_m[i], full(i), i == 0) for i in picked], len(first)
+
+
+def detour_paths(scenario: Scenario, offsets, n_samples: int) -> np.ndarray:
+    """(len(offsets), n_samples, 2) two-segment paths start -> midpoint + offset * |goal -
+    start| along the left normal -> goal."""
+    s, g = np.asarray(scenario.start_m, float), np.asarray(scenario.goal_m, float)
+    normal = np.array([s[1] - g[1], g[0] - s[0]])  # left normal, |normal| = |goal - start|
+    out = np.empty((len(offsets), n_samples, 2))
+    for j, d in enumerate(offsets):
+        out[j] = resample_polyline(np.array([s, 0.5 * (s + g) + d * normal, g]), n_samples)
+    return out
+
+
+def _screened_flips(best: RefineResult, scenario: Scenario, settings: PipelineSettings) -> list[np.ndarray]:
+    """Side flips of ``best`` whose taut band is shorter than the band of ``best`` itself,
+    shortest first (as band waypoints)."""
+    guesses = flipped_guesses(best.waypoints_m, scenario, settings)
+    if not guesses:
+        return []
+    n = 4 * settings.band_points
+    batch = np.stack([resample_polyline(g, n) for g in [best.path_m, *guesses]])
+    bands = taut_bands(batch, scenario, n_points=settings.band_points, iterations=settings.band_iterations,
+                       margin_m=settings.band_margin_m)
+    L, ok = bands.length_m, bands.penetration_m <= settings.band_tol_m
+    shorter = np.flatnonzero(ok & (L < L[0] * (1.0 - 1e-4)))
+    shorter = shorter[shorter > 0]
+    return [bands.waypoints_m[i] for i in shorter[np.argsort(L[shorter], kind="stable")]]
+
+
 def flipped_guesses(waypoints_m: np.ndarray, scenario: Scenario, settings: PipelineSettings) -> list[np.ndarray]:
     """Paths that go round the other side of each obstacle ``waypoints_m`` touches.
 
@@ -182,6 +297,10 @@ def _better(r: RefineResult, best: RefineResult | None) -> bool:
     return r.refined and r.valid and (best is None or r.length_m < best.length_m - 1e-9)
 
 
+def _screen_applies(scenario: Scenario, settings: PipelineSettings) -> bool:
+    return settings.screen and scenario.polygon_set is None and len(scenario.obstacles) > 0
+
+
 def refine_best(cost, evaluated, answer_x: np.ndarray, scenario: Scenario, settings: PipelineSettings,
                 refine_options: dict | None = None) -> tuple[RefineResult, PipelineReport]:
     """Stages 1-2 of the module docstring for one metaheuristic run.
@@ -190,30 +309,47 @@ def refine_best(cost, evaluated, answer_x: np.ndarray, scenario: Scenario, setti
     metaheuristic's answer when none certifies) and a :class:`PipelineReport`.
     """
     opts = dict(refine_options or {})
-    cands, n_seen = class_candidates(cost, evaluated, settings, answer_x)
     best, first, source, n_ref, lengths = None, None, "none", 0, []
-    for j, x in enumerate(cands):
-        r = refine(cost.paths(x[None])[0], scenario, **opts)
+
+    def attempt(path, label):
+        nonlocal best, first, source, n_ref
+        r = refine(path, scenario, **opts)
         n_ref += 1
         first = first or r
         lengths.append(r.length_m if r.refined and r.valid else math.nan)
         if _better(r, best):
-            best, source = r, ("answer" if j == 0 else "class")
+            best, source = r, label
+        return r
+
+    screened = _screen_applies(scenario, settings)
+    guesses, n_seen = screened_candidates(cost, evaluated, settings, answer_x) if screened else ([], 0)
+    if guesses:
+        for band_m, path_m, own in guesses:
+            label = "answer" if own else "class"
+            if not attempt(band_m, label).valid:  # a band IPOPT cannot certify: its candidate
+                attempt(path_m, label)
+    else:
+        cands, n_seen = class_candidates(cost, evaluated, settings, answer_x)
+        for j, x in enumerate(cands):
+            attempt(cost.paths(x[None])[0], "answer" if j == 0 else "class")
+    if best is None and guesses:  # no band refined: the metaheuristic's own answer at least
+        attempt(cost.paths(answer_x[None])[0], "answer")
     flips = 0
     budget = settings.max_flip_refines
     while best is not None and budget > 0:
         improved = False
-        for guess in flipped_guesses(best.waypoints_m, scenario, settings):
+        options = _screened_flips(best, scenario, settings) if screened else \
+            flipped_guesses(best.waypoints_m, scenario, settings)
+        for guess in options:
             if budget <= 0:
                 break
-            if settings.flip_feasible_only and not certify(guess, scenario).valid:
+            if not screened and settings.flip_feasible_only and not certify(guess, scenario).valid:
                 continue
-            r = refine(guess, scenario, **opts)
-            n_ref += 1
+            before = best
+            attempt(guess, "flip")
             budget -= 1
-            lengths.append(r.length_m if r.refined and r.valid else math.nan)
-            if _better(r, best) and certify(r.path_m, scenario).valid:
-                best, source, improved = r, "flip", True
+            if best is not before:
+                improved = True
                 flips += 1
                 break
         if not improved:
