@@ -51,7 +51,7 @@ def test_ctrl_c_during_refine_exits_130_and_writes_nothing(big_scene, tmp_path):
     miss (a normal IPOPT status); a swallowed one would show as an interrupt status."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     inside_ipopt = 0
-    for delay in (0.9, 1.2, 1.5, 1.8, 2.1):
+    for delay in (0.9, 1.2, 1.5, 1.8, 2.1, 2.4, 2.7, 3.0):  # the screened pipeline runs IPOPT once or twice
         out = tmp_path / f"r{delay}.json"
         p = subprocess.Popen([sys.executable, "-m", "toolkit.cli", "plan", str(big_scene), "--refine", "--iters", "5",
                               "--pop", "10", "--out", str(out)], cwd=tmp_path, env=env, text=True,
