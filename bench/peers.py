@@ -1,6 +1,7 @@
 """Bench: the toolkit's default pipeline against OMPL's optimal planners at equal wall time.
 
 Run:  /work/venv/bin/python bench/peers.py [--random 30] [--seeds 3] [--no-ompl] [--ablation]
+          [--only scene:seed,...] [--rows runs.jsonl]
 
 Scenes: the bundled scenarios (``data/*.json``, static obstacles) and ``--random``
 seeded random scenes of 10-40 obstacles (``bench/scenes.py`` with the obstacle count
@@ -20,7 +21,9 @@ Every planner's path is checked by the same exact segment test,
 run at a time (the machine is shared: the load average is printed).
 
 ``--ablation`` runs, instead, the toolkit alone with the pipeline's stages switched
-on one by one (``toolkit.pipeline.PipelineSettings``) and prints one row per variant.
+on and off (``toolkit.pipeline.PipelineSettings``) and prints one row per variant.
+``--only`` reruns single toolkit runs (``scene:seed``); ``--rows`` appends every
+toolkit run (ratio, source, refinements, wall times) as JSON lines.
 
 Targets (issue 12): the toolkit 100 % certified valid, median length/exact <= 1.0005,
 worst <= 1.01, median wall time <= 0.3 s; every OMPL planner at that wall time has a
@@ -29,6 +32,7 @@ higher median or a lower valid %.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import statistics
@@ -92,24 +96,42 @@ def summary(label, rows, key="ratio", valid="valid"):
 
 
 ABLATION = [
-    ("refine the answer only", dict(n_classes=1, max_flip_refines=0, grow_points=(), restarts=0)),
-    ("+ archive classes", dict(max_flip_refines=0, grow_points=(), restarts=0)),
-    ("+ side flips", dict(grow_points=(), restarts=0)),
-    ("+ more control points", dict(restarts=0)),
-    ("+ 6 restarts x 12 it (default)", {}),
-    ("2 restarts x 30 it", dict(restarts=2, restart_iter=30)),
+    ("refine the answer only", dict(screen=False, n_classes=1, max_flip_refines=0, grow_points=(), detours=())),
+    ("previous default (6 restarts)", dict(screen=False, n_classes=3, restarts=6, detours=())),
+    ("screened, no detours", dict(detours=())),
+    ("screened, early_calls 12", dict(early_calls=12)),
+    ("screened, 1 class refined", dict(n_classes=1)),
+    ("screened, no flips", dict(max_flip_refines=0)),
+    ("screened, 40 band steps", dict(band_iterations=40)),
+    ("screened + 6 restarts x 12 it", dict(restarts=6)),
+    ("default (screened)", {}),
 ]
 
 
-def ablation(scenes, exact, seeds) -> None:
+def ablation(scenes, exact, seeds, rows_out=None) -> None:
     from toolkit.pipeline import PipelineSettings
 
-    print(f"\nablation: the toolkit alone, {len(scenes)} scenes x {seeds} seeds per variant")
-    print(HEADER + f"{'refines':>9}")
+    print(f"\nablation: the toolkit alone, {len(scenes)} scenes x {seeds} seeds per variant; 'x meta' is the "
+          f"median wall time over the metaheuristic's own median, same process")
+    print(HEADER + f"{'refines':>9}{'>1.01':>7}{'x meta':>8}")
     for label, kw in ABLATION:
         st = PipelineSettings(**kw)
         rows = [run_toolkit(sc, seed, exact[sc.name], st) for _, sc in scenes for seed in range(seeds)]
-        print(summary(label, rows) + f"{statistics.median(r['refinements'] for r in rows):>9.0f}", flush=True)
+        above = sum(not (r["valid"] and r["ratio"] <= WORST_TARGET) for r in rows)
+        ratio = statistics.median(r["wall_s"] for r in rows) / statistics.median(r["meta_s"] for r in rows)
+        print(summary(label, rows) + f"{statistics.median(r['refinements'] for r in rows):>9.0f}{above:>7}"
+              f"{ratio:>8.2f}", flush=True)
+        save_rows(rows_out, rows, variant=label)
+
+
+def save_rows(path, rows, **extra) -> None:
+    """Append the per-run rows to ``path`` as JSON lines (nothing when path is None)."""
+    if path is None:
+        return
+    with open(path, "a") as fh:
+        for r in rows:
+            fh.write(json.dumps({**extra, **{k: (None if isinstance(v, float) and math.isnan(v) else v)
+                                             for k, v in r.items()}}) + "\n")
 
 
 HEADER = f"{'planner':<32}{'runs':>5}{'valid':>9}{'median':>10}{'p90':>9}{'worst':>9}{'wall s':>9}"
@@ -121,6 +143,9 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=3, help="runs per scene and planner (default 3)")
     ap.add_argument("--no-ompl", action="store_true", help="skip the OMPL planners")
     ap.add_argument("--ablation", action="store_true", help="the pipeline's stages one by one (toolkit only)")
+    ap.add_argument("--only", default=None,
+                    help="comma-separated scene:seed runs (e.g. cluttered-28:2,random-40-seed27:0), toolkit only")
+    ap.add_argument("--rows", type=Path, default=None, help="append every toolkit run as a JSON line to this file")
     args = ap.parse_args(argv)
     t_start = time.perf_counter()
     load0 = os.getloadavg()[0]
@@ -131,11 +156,22 @@ def main(argv=None) -> int:
           f"one process; load average at start {load0:.2f} on {os.cpu_count()} cores (shared machine)")
 
     plan(scenes[0][1], "hgamcpso", seed=99, max_iter=3, refine=True)  # warm-up: casadi import, first solve
+    if args.only:
+        wanted = [(n, int(k)) for n, k in (item.rsplit(":", 1) for item in args.only.split(","))]
+        by_name = {sc.name: sc for _, sc in scenes}
+        rows = [run_toolkit(by_name[n], k, exact[n]) for n, k in wanted]
+        for r in rows:
+            print(f"  {r['scene']} seed {r['seed']}: " + (f"{r['ratio']:.5f}" if r["valid"] else "no certified path")
+                  + f", source {r['source']}, {r['refinements']} refinements, wall {r['wall_s']:.3f} s "
+                  f"(metaheuristic {r['meta_s']:.3f} s)")
+        save_rows(args.rows, rows)
+        return 0
     if args.ablation:
-        ablation(scenes, exact, args.seeds)
+        ablation(scenes, exact, args.seeds, args.rows)
         print(f"\ntotal wall time {time.perf_counter() - t_start:.1f} s, load average now {os.getloadavg()[0]:.2f}")
         return 0
     rows = [dict(run_toolkit(sc, seed, exact[sc.name]), group=g) for g, sc in scenes for seed in range(args.seeds)]
+    save_rows(args.rows, rows)
     budget = statistics.median(r["wall_s"] for r in rows)
     meta_s = statistics.median(r["meta_s"] for r in rows)
     print(f"toolkit median wall time {budget:.3f} s (the OMPL planners' time per run); the metaheuristic alone "
@@ -190,7 +226,7 @@ def main(argv=None) -> int:
         beaten = pct(pr, 50) > med or pv < n_valid
         print(f"  OMPL {name} at {budget:.2f} s has a higher median or a lower valid %: {verdict(beaten)} "
               f"(median {pct(pr, 50):.5f}, valid {pv}/{len(prow)})")
-    print(f"\ntotal wall time {time.perf_counter() - t_start:.1f} s")
+    print(f"\ntotal wall time {time.perf_counter() - t_start:.1f} s, load average now {os.getloadavg()[0]:.2f}")
     return 0
 
 

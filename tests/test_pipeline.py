@@ -82,3 +82,88 @@ def test_settings_are_checked():
         PipelineSettings(n_classes=-1)
     with pytest.raises(ValueError):
         PipelineSettings(flip_gap_m=0.0)
+
+
+# ----------------------------------------------------------------------------- screening
+
+from toolkit.homotopy import crossing_signatures  # noqa: E402
+from toolkit.pipeline import refine_best  # noqa: E402
+from toolkit.planning import PathCost  # noqa: E402
+from toolkit.screening import taut_bands  # noqa: E402
+
+
+def _below_length(d_half, dy, r):
+    """Closed form: start (-d, 0) to goal (d, 0) round the bottom of a circle at (0, dy), radius r."""
+    d = math.hypot(d_half, dy)
+    return 2 * math.sqrt(d * d - r * r) + r * (2 * math.atan2(d_half, dy) - 2 * math.acos(r / d))
+
+
+def test_crossing_signatures_equal_the_swept_angle_ones():
+    rng = np.random.default_rng(3)
+    paths = rng.uniform(-3, 3, size=(300, 40, 2))
+    paths[:, 0], paths[:, -1] = (-2.0, 0.1), (2.0, -0.2)
+    centres = rng.uniform(-3, 3, size=(25, 2))
+    a = winding_signatures(paths, (-2.0, 0.1), (2.0, -0.2), centres)
+    b = crossing_signatures(paths, (-2.0, 0.1), (2.0, -0.2), centres)
+    assert np.abs(a).max() >= 2  # the random loops wind more than once round some centres
+    assert np.array_equal(a, b)
+
+
+def test_a_band_goes_taut_round_the_side_its_path_was_on():
+    scen = _scene([((0.0, 0.3), 0.8)])
+    through = _dense((-2, 0), (2, 0))  # through the circle, below its centre
+    over = _dense((-2, 0), (0, 2.5), (2, 0))
+    bands = taut_bands(np.stack([through, over]), scen, n_points=40, iterations=200)
+    assert np.all(bands.penetration_m <= 1e-6)
+    for wp in bands.waypoints_m:  # independent check of the clearance, sampled finely
+        p = densify_polyline(wp, 20000)
+        assert np.hypot(p[:, 0], p[:, 1] - 0.3).min() >= 0.8 - 1e-6
+    below = _below_length(2.0, 0.3, 0.8)
+    above = _below_length(2.0, -0.3, 0.8)  # the same formula, mirrored
+    assert below <= bands.length_m[0] <= below * 1.003
+    assert above <= bands.length_m[1] <= above * 1.003
+    assert np.interp(0.0, *bands.waypoints_m[0].T) < -0.5 and np.interp(0.0, *bands.waypoints_m[1].T) > 1.1
+
+
+def test_screening_finds_the_optimum_among_colliding_candidates():
+    """The run's only collision-free candidates go over the circle (the long way); the short
+    class is held only by candidates that cut through it. Screening refines the short one."""
+    scen = _scene([((0.0, 0.3), 0.8)])
+    cost = PathCost(scen, n_points=2)
+    over = np.array([[-1.0, 1.7, 1.0, 1.7], [-1.2, 1.8, 1.1, 1.6]])
+    through = np.array([[-1.0, 0.0, 1.0, 0.0]])
+    X = np.concatenate([over, through])
+    f, _, ok = cost.evaluate(X)
+    assert ok[:2].all() and not ok[2] and f[2] > f[:2].max()  # the colliding one costs most
+    settings = PipelineSettings(max_flip_refines=0, detours=())
+    best, report = refine_best(cost, [(X, f, ok)], over[0], scen, settings)
+    assert best.refined and best.valid and _clear(best.path_m, scen)
+    below = _below_length(2.0, 0.3, 0.8)
+    assert below <= best.length_m <= below * 1.001
+    assert report.source == "class"
+    # without screening only the collision-free class is refined: round the top
+    old, _ = refine_best(cost, [(X, f, ok)], over[0], scen, PipelineSettings(screen=False, max_flip_refines=0))
+    assert old.valid and old.length_m > below * 1.1
+
+
+def test_default_pipeline_leaves_the_swarms_class_for_the_optimum():
+    """A random scene (bench/scenes.py's random-25-seed17) where HGAMCPSO's own answer is
+    round the wrong side of two obstacles: the pipeline lands within 0.1 % of the exact optimum."""
+    from toolkit.exact import exact_shortest_path
+    from toolkit.generate import random_scenario
+
+    scen = random_scenario(17, 25, radius_range_m=(0.15, 0.45))
+    exact = exact_shortest_path(scen)
+    r = plan(scen, "hgamcpso", seed=0, refine=True)
+    sig = [winding_signatures(p[None], scen.start_m, scen.goal_m, scen.centers_m)[0] for p in (exact.path_m, r.path_m)]
+    assert not np.array_equal(sig[0], sig[1])  # the metaheuristic's answer is in another class
+    assert r.refined.refined and r.refined.valid and _clear(r.refined.path_m, scen)
+    assert exact.length_m <= r.refined.length_m + 1e-9
+    assert r.refined.length_m <= exact.length_m * 1.001
+    assert r.refined.length_m < r.length_m * 0.98
+
+
+def test_screen_settings_are_checked():
+    for bad in (dict(band_points=2), dict(band_margin_m=-1.0), dict(early_calls=-1), dict(screen_classes=1.5)):
+        with pytest.raises(ValueError):
+            PipelineSettings(**bad)

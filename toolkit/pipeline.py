@@ -4,41 +4,61 @@ to the shortest certified path it can reach, without the exact solver.
 The metaheuristic itself is untouched (its own answer stays in ``PlanResult``).
 Around it, these stages, each switchable in :class:`PipelineSettings`:
 
-0. **Short restarts.** ``restarts`` more runs of the same algorithm with other seeds
-   and ``restart_iter`` iterations each; their evaluated populations join the run's
-   archive (a swarm converges into one class; independent short runs land in others).
-1. **Classes from the archive.** Every population the optimizer evaluated is
-   kept; the best ``per_call`` candidates of each cost call form a pool spanning the
-   whole run (early, diverse populations included). The pool's paths get a homotopy
-   signature (:func:`toolkit.homotopy.winding_signatures`), and the best candidate of
-   each of the ``n_classes`` best classes (ranked by their best cost) is refined
-   (:func:`toolkit.refinement.refine`). A swarm converges into one class; refinement is
-   local and keeps it, so refining only the optimizer's answer stays round the
-   wrong side of an obstacle whenever the swarm settled there.
+0. **Short restarts** (opt-in, ``restarts``): more runs of the same algorithm with
+   other seeds and ``restart_iter`` iterations each; their evaluated populations
+   join the run's archive. Off by default: screening (stage 1) finds the classes
+   they found, in the run's own archive, for a fraction of their time.
+1. **Screened classes from the archive** (``screen``, circle scenes). Every
+   population the optimizer evaluated is kept. The pool is every candidate of the
+   first ``early_calls`` cost calls (the initial population and the first, still
+   diverse generations) and the best ``per_call`` of each later call, *colliding
+   candidates included*: in every run of ``bench/peers.py`` that the previous
+   pipeline left above 1.01 x the optimum, the run had visited the optimal class
+   only with colliding candidates. The pool's paths get a homotopy signature
+   (:func:`toolkit.homotopy.crossing_signatures`); the best candidate of each of the
+   ``screen_classes`` best classes (by cost), and the ``detours`` (the straight line
+   and two sideways bends), are pulled taut by :func:`toolkit.screening.taut_bands`,
+   which is vectorised over the batch and repairs collisions on the side each path
+   was on. The up to ``n_classes`` shortest distinct clear bands within
+   ``refine_slack`` of the shortest are refined (:func:`toolkit.refinement.refine`,
+   from the band; from the band's own candidate if that does not certify).
+   Without screening (or on polygon scenes): the best collision-free candidate of
+   each of the ``n_classes`` classes with the lowest cost is refined.
+   A swarm converges into one class and refinement is local, so refining only the
+   optimizer's answer stays round the wrong side of an obstacle whenever the swarm
+   settled there.
 2. **Side flips.** From the shortest refined path, for each obstacle it touches the
-   contact arc is replaced by the arc round the obstacle's other side and the result
-   refined; a shorter certified path is adopted and the flips start again from it
-   (at most ``max_flip_refines`` refinements). This reaches classes the swarm never
-   visited.
+   contact arc is replaced by the arc round the obstacle's other side. With
+   screening the flipped paths are banded and only those whose band is shorter
+   than the current best's own band are refined, shortest first; a shorter
+   certified path is adopted and the flips start again from it (at most
+   ``max_flip_refines`` refinements).
 3. **More control points** when no candidate of the run is collision-free and no
    refinement certifies: the metaheuristic is run again with ``grow_points`` control
    points, 6, 8, then 12 (a 4-point spline cannot thread narrow gaps), and stages 1-2
    repeat.
 
-The answer is the shortest refined path that passed :func:`toolkit.geometry.certify`.
+The answer is the shortest refined path that passed :func:`toolkit.geometry.certify`;
+a band is never an answer.
 
-Tried and dropped (``bench/peers.py --ablation`` prints the stage-by-stage table):
+Measured and dropped (``bench/peers.py --ablation`` prints the variants' table; the
+README has it):
 
-* a pool of the run's 300 best candidates by cost: in every run all of them were in
-  one class (the swarm had converged), hence the best few of *each* cost call;
-* more classes (5 classes, 3 per call) and flips from infeasible guesses: no fewer
-  runs above 1.01 for more time (an infeasible guess costs IPOPT 50-250 ms);
-* refining the straight start-goal line as one more candidate: optimal on 20 of 34
-  scenes but no certified result on 9, at 0.18 s per refinement;
-* cheaper screening refinements with 25-30 waypoints instead of 50: no faster (the
-  IPOPT set-up dominates: 23-32 ms against 29 ms);
-* relaxation moves (refine without a touched obstacle, then round either side of
-  it): none of 14 runs above 1.01 came below it.
+* ranking the archive's classes by their best candidate's cost alone: on the 7
+  runs the previous pipeline left above 1.01, the optimal class ranked 2nd to 37th
+  of 78-295 classes, i.e. up to 38 IPOPT refinements (25-80 ms each) to reach it;
+* a coarse band pre-screen (10 waypoints, 30 steps) over every class, then fine
+  bands on its best 16: it ranked the optimal class 41st and 52nd on 2 of those 7
+  runs (long segments pushed out of circles distort the ranking);
+* a pool of only the first 12 cost calls (and the best 2 of each later one):
+  random-35-seed26 seed 0 stayed at 1.089 (its optimal class appears in calls 13-24);
+* (previous pipeline) a pool of the run's 300 best candidates by cost: all of them
+  in one class; 5 classes x 3 per call and flips from colliding guesses without
+  bands: no fewer runs above 1.01 for more time; the straight line refined by IPOPT
+  directly: no certified result on 9 of 34 scenes at 0.18 s a refinement (as a band
+  it is cheap and a colliding band is simply not refined); IPOPT with 25-30
+  waypoints: no faster (its set-up dominates); relaxation moves: none of 14 runs
+  above 1.01 came below it.
 """
 from __future__ import annotations
 
