@@ -63,11 +63,12 @@ def _near_pairs(x, y, centers, reach_m):
     return np.nonzero(near)
 
 
-def _push(x, y, pairs, centers, radii, lo, hi):
-    """One projection: move the ends of every cutting segment out; returns x, y, depth (C,)."""
+def _push(x, y, pairs, centers, radii, lo, hi, depth_too=False):
+    """One projection: move the ends of every cutting segment out; returns x, y and, with
+    ``depth_too``, the deepest cut of each band before the move (C,), else None."""
     n_paths, n_points = x.shape
     ci, si, ki = pairs
-    depth_of = np.zeros(n_paths)
+    depth_of = np.zeros(n_paths) if depth_too else None
     if ci.size:
         ax, ay = x[ci, si], y[ci, si]
         dx, dy = x[ci, si + 1] - ax, y[ci, si + 1] - ay
@@ -93,12 +94,14 @@ def _push(x, y, pairs, centers, radii, lo, hi):
             mx[:, [0, -1]] = 0.0
             my[:, [0, -1]] = 0.0
             x, y = x + mx, y + my
-            np.maximum.at(depth_of, ci, depth)
+            if depth_too:
+                np.maximum.at(depth_of, ci, depth)
     return np.clip(x, lo[0], hi[0]), np.clip(y, lo[1], hi[1]), depth_of
 
 
 def taut_bands(paths_m: np.ndarray, scenario: Scenario, *, n_points: int = 24, iterations: int = 80,
-               margin_m: float = 1e-3, repair_steps: int = 5, repair_every: int = 10) -> Bands:
+               margin_m: float = 1e-3, repair_steps: int = 5, repair_every: int = 5,
+               reach_slack_m: float = 0.1) -> Bands:
     """Taut bands of the polylines ``paths_m`` (C, S, 2), m (see the module docstring).
 
     n_points: waypoints per band, ends included; iterations: shortening steps;
@@ -121,7 +124,7 @@ def taut_bands(paths_m: np.ndarray, scenario: Scenario, *, n_points: int = 24, i
     for step in range(iterations + repair_steps):
         if step % repair_every == 0 and len(centers):
             h = np.hypot(np.diff(x, axis=1), np.diff(y, axis=1)).max(axis=1).max(initial=0.0)
-            pairs = _near_pairs(x, y, centers, radii + 1.5 * h + 0.3)
+            pairs = _near_pairs(x, y, centers, radii + h + reach_slack_m)
         if step < iterations:
             vx, vy = x + mu * (x - px), y + mu * (y - py)
             px, py = x, y
@@ -129,9 +132,10 @@ def taut_bands(paths_m: np.ndarray, scenario: Scenario, *, n_points: int = 24, i
             vy[:, 1:-1] += 0.25 * (vy[:, :-2] + vy[:, 2:] - 2.0 * vy[:, 1:-1])
         else:
             vx, vy = x, y
-        x, y, depth = _push(vx, vy, pairs, centers, radii, lo, hi)
+        x, y, _ = _push(vx, vy, pairs, centers, radii, lo, hi)
+    depth = np.zeros(len(x))
     if len(centers):  # the final depth over every pair, not the near ones only
         _, _, depth = _push(x, y, _near_pairs(x, y, centers, np.full(len(centers), np.inf)), centers,
-                            radii - margin_m, np.full(2, -np.inf), np.full(2, np.inf))
+                            radii - margin_m, np.full(2, -np.inf), np.full(2, np.inf), depth_too=True)
     length = np.hypot(np.diff(x, axis=1), np.diff(y, axis=1)).sum(axis=1)
     return Bands(np.stack([x, y], axis=-1), length, depth)
