@@ -85,8 +85,9 @@ log = logging.getLogger(__name__)
 class PipelineSettings:
     """Settings of the refinement pipeline (defaults measured by ``bench/peers.py``).
 
-    n_classes : homotopy classes of the run's archive whose best candidate is refined
-        (0: refine only the metaheuristic's answer, the old behaviour).
+    n_classes : homotopy classes refined: the shortest screened bands, or without
+        screening the archive's best classes (0 or 1 without screening: refine only
+        the metaheuristic's answer, the oldest behaviour).
     per_call : best candidates kept from each cost call of the run for the pool.
     signature_stride : every how many path samples the signature uses (1 = all).
     max_flip_refines : refinements spent on side flips (0: no flips).
@@ -95,7 +96,8 @@ class PipelineSettings:
     flip_gap_m : radius margin (m) of the replacement arc round the other side.
     grow_points : control-point counts tried in turn when no candidate is
         collision-free and no refinement certifies (empty: no re-run).
-    feasible_only : archive classes from collision-free candidates only (when any).
+    feasible_only : without screening, archive classes from collision-free
+        candidates only (when any); screening always includes colliding ones.
     flip_feasible_only : refine only flipped guesses that are collision-free.
     restarts : extra short runs of the same algorithm (other seeds, ``restart_iter``
         iterations) whose archives join the class pool (0: none).
