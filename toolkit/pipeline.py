@@ -52,6 +52,10 @@ README has it):
   runs (long segments pushed out of circles distort the ranking);
 * a pool of only the first 12 cost calls (and the best 2 of each later one):
   random-35-seed26 seed 0 stayed at 1.089 (its optimal class appears in calls 13-24);
+* (measured, not adopted) IPOPT started gently from the band (``mu_init=1e-5``,
+  ``bound_push = bound_frac = 1e-6``): 14 instead of 20 iterations, 23.5 instead of
+  28.2 ms CPU per refinement on 13 band guesses, the same lengths; 40 band steps
+  instead of 60: the same results on the bench's 102 runs;
 * (previous pipeline) a pool of the run's 300 best candidates by cost: all of them
   in one class; 5 classes x 3 per call and flips from colliding guesses without
   bands: no fewer runs above 1.01 for more time; the straight line refined by IPOPT
