@@ -164,6 +164,7 @@ def test_default_pipeline_leaves_the_swarms_class_for_the_optimum():
 
 
 def test_screen_settings_are_checked():
-    for bad in (dict(band_points=2), dict(band_margin_m=-1.0), dict(early_calls=-1), dict(screen_classes=1.5)):
+    for bad in (dict(band_points=2), dict(band_margin_m=-1.0), dict(early_calls=-1), dict(screen_classes=1.5),
+                dict(refine_slack=-0.1)):
         with pytest.raises(ValueError):
             PipelineSettings(**bad)

@@ -151,8 +151,8 @@ class PipelineSettings:
             raise ValueError("touch_m must be >= 0 and flip_gap_m > 0")
         if int(self.band_points) != self.band_points or self.band_points < 3:
             raise ValueError(f"band_points: must be an integer >= 3, got {self.band_points}")
-        if not (self.band_margin_m >= 0 and self.band_tol_m >= 0):
-            raise ValueError("band_margin_m and band_tol_m must be >= 0")
+        if not (self.band_margin_m >= 0 and self.band_tol_m >= 0 and self.refine_slack >= 0):
+            raise ValueError("band_margin_m, band_tol_m and refine_slack must be >= 0")
         object.__setattr__(self, "grow_points", tuple(int(n) for n in self.grow_points))
         object.__setattr__(self, "detours", tuple(float(d) for d in self.detours))
 
