@@ -50,6 +50,10 @@ README has it):
 * a coarse band pre-screen (10 waypoints, 30 steps) over every class, then fine
   bands on its best 16: it ranked the optimal class 41st and 52nd on 2 of those 7
   runs (long segments pushed out of circles distort the ranking);
+* 32 screened classes instead of 64: the same on the bench's 102 runs, but on the
+  30 further random scenes of ``bench/peers.py --random 60 --seeds 2``
+  random-35-seed47 seed 0 stayed at 1.2486 (the class that refines to 1.0012 ranks
+  between the 33rd and 64th by cost);
 * a pool of only the first 12 cost calls (and the best 2 of each later one):
   random-35-seed26 seed 0 stayed at 1.089 (its optimal class appears in calls 13-24);
 * (measured, not adopted) IPOPT started gently from the band (``mu_init=1e-5``,
@@ -133,7 +137,7 @@ class PipelineSettings:
     restart_iter: int = 12
     screen: bool = True
     early_calls: int = 24
-    screen_classes: int = 32
+    screen_classes: int = 64
     band_points: int = 24
     band_iterations: int = 60
     band_margin_m: float = 1e-3
