@@ -2,6 +2,8 @@
 
 Run:  python bench/encounters.py [--n 500] [--workers 2] [--seed 0] [--csv FILE]
       [--noise 0.02] [--latency 1] [--dropout 0.0] [--jerk-limited | --no-jerk-limited]
+      [--decision-budget 0.1 | --decision-budget none] [--decision-clock cpu | wall]
+      [--retime-first | --no-retime-first]
 
 A thin caller of :func:`toolkit.avoid.study.run_encounters` (also ``path-toolkit encounters``).
 
@@ -26,6 +28,22 @@ against the nominal run (s), median and p99 decision time per trigger (ms, the w
 decision: every option evaluated), and the split for encounters whose obstacles are all
 no faster than the robot's top speed (the wheel speed limit, 0.5 m/s). Then the encounters
 no strategy could solve, by reason.
+
+Real time: the bench runs the controller with a decision budget per step
+(``--decision-budget``, default 0.1 s of the 0.2 s sample time; see
+``AvoidanceSettings.decision_budget_s``) and ``auto`` adopting a feasible re-timing at once,
+the NLP improving on it from the next sample (``--retime-first``, default on), and prints
+the step times: the steps that took a decision at a trigger and all steps, wall clock
+(median, p99, max, share over Ts) and CPU time (``time.process_time``, less
+load-dependent), with the load average the workers saw and the machine's before and after.
+The budget is measured on the process's CPU time by default (``--decision-clock cpu``): on
+a shared, loaded machine each decision then gets what it would with a core to itself (the
+target's "two bench workers" on two cores), so the safety figures do not depend on other
+jobs; the wall times are still reported as measured. ``--decision-clock wall`` is what a
+robot runs (the budget a real-time bound); under a load beyond the cores it cuts the solves
+short and the safety figures drop. With a budget the rows depend on the machine's speed
+and load (not bit-reproducible); ``--decision-budget none`` runs on iteration caps alone
+and repeats exactly (the CLI's ``avoid`` and ``encounters`` default).
 """
 from __future__ import annotations
 
@@ -39,6 +57,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from toolkit import STUDY_STRATEGIES, encounter_table, run_encounters  # noqa: E402
+from toolkit.cli import decision_budget_arg  # noqa: E402
 
 SCENES = tuple(str(ROOT / "data" / n) for n in ("paper_experiment1.json", "sparse_3.json", "cluttered_28.json"))
 
@@ -55,20 +74,31 @@ def main(argv=None):
     ap.add_argument("--noise", type=float, default=0.0, help="observation noise sigma (m)")
     ap.add_argument("--latency", type=int, default=0, help="observation latency (samples)")
     ap.add_argument("--dropout", type=float, default=0.0, help="probability an observation is lost")
+    ap.add_argument("--decision-budget", type=decision_budget_arg, default=0.1,
+                    help="wall-clock decision budget per step (s), or none: iteration caps only (default 0.1)")
+    ap.add_argument("--decision-clock", choices=("cpu", "wall"), default="cpu",
+                    help="the clock the budget is measured on (default cpu)")
+    ap.add_argument("--retime-first", action=argparse.BooleanOptionalAction, default=True,
+                    help="auto adopts a feasible re-timing at once, the NLP improving on it later (default on)")
     ap.add_argument("--jerk-limited", action=argparse.BooleanOptionalAction, default=None,
                     help="jerk-limited wheel commands (ruckig filter; default: run_avoidance's default)")
     a = ap.parse_args(argv)
-    opts = {"horizon_s": a.horizon, "nlp_window_s": a.nlp_window}
+    opts = {"horizon_s": a.horizon, "nlp_window_s": a.nlp_window, "decision_budget_s": a.decision_budget,
+            "decision_clock": a.decision_clock, "retime_first": a.retime_first}
     if a.jerk_limited is not None:
         opts["jerk_limited"] = a.jerk_limited
+    load0 = os.getloadavg()
     t0 = time.perf_counter()
     rows = run_encounters(a.n, SCENES, seed=a.seed, strategies=tuple(a.strategies.split(",")), workers=a.workers,
                           csv_path=a.csv, noise_m=a.noise, latency_samples=a.latency, dropout=a.dropout, **opts)
     wall = time.perf_counter() - t0
     jl = {True: " --jerk-limited", False: " --no-jerk-limited", None: ""}[a.jerk_limited]
     sense = f" --noise {a.noise:g} --latency {a.latency} --dropout {a.dropout:g}" if (a.noise or a.latency or a.dropout) else ""
-    print(f"bench/encounters.py --n {a.n} --workers {a.workers} --seed {a.seed}{jl}{sense}: {wall:.0f} s wall "
-          f"({os.cpu_count()} cores, shared)")
+    budget = (f" --decision-budget {a.decision_budget if a.decision_budget is not None else 'none'}"
+              f" --decision-clock {a.decision_clock}" + ("" if a.retime_first else " --no-retime-first"))
+    print(f"bench/encounters.py --n {a.n} --workers {a.workers} --seed {a.seed}{jl}{sense}{budget}: {wall:.0f} s wall "
+          f"({os.cpu_count()} cores, shared; load average 1/5/15 min before {'/'.join(f'{x:.1f}' for x in load0)}, "
+          f"after {'/'.join(f'{x:.1f}' for x in os.getloadavg())})")
     encounter_table(rows)
     return rows
 

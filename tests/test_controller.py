@@ -286,7 +286,8 @@ def test_study_rows_identical_whatever_the_executor(tmp_path):
     from toolkit.avoid.study import rows_from_csv, run_encounters
 
     scenes = [str(DATA / "sparse_3.json")]
-    timing = {"wall_s", "solve_times_s", "rescale_times_s", "replan_times_s", "nlp_times_s", "decision_times_s"}
+    timing = {"wall_s", "solve_times_s", "rescale_times_s", "replan_times_s", "nlp_times_s", "decision_times_s",
+              "step_times_s", "step_cpu_s", "trigger_times_s", "trigger_cpu_times_s", "load_1min"}
     a = run_encounters(2, scenes, strategies=("none", "rescale"), csv_path=tmp_path / "a.csv")
     with ThreadPoolExecutor(2) as ex:
         b = run_encounters(2, scenes, strategies=("none", "rescale"), executor=ex)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import os
 import sys
 from pathlib import Path
@@ -102,6 +103,19 @@ def _cruise_fraction(text: str) -> float:
     lo, hi = CRUISE_RANGE
     if not lo <= v <= hi:  # also refuses nan
         raise argparse.ArgumentTypeError(f"must be in [{lo:g}, {hi:g}], got {text}")
+    return v
+
+
+def decision_budget_arg(text: str):
+    """A decision budget (s, > 0), or ``none`` (iteration caps only)."""
+    if text.strip().lower() == "none":
+        return None
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds or none, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be > 0 (or none), got {text}")
     return v
 
 
@@ -265,8 +279,9 @@ def cmd_avoid(args) -> int:
     if path is None:
         return 1
     run = run_avoidance(scen, path, strategy=args.strategy, cruise_fraction=args.cruise, evade=not args.no_evade,
-                        observations=observations)
-    settings = dict(run.summary.get("settings", {}), strategy=args.strategy, observations=args.observations)
+                        observations=observations, decision_budget_s=args.decision_budget)
+    settings = dict(run.summary.get("settings", {}), strategy=args.strategy, observations=args.observations,
+                    decision_budget_s=args.decision_budget)
     s = run.summary
     if args.csv:
         write_profile_csv(run.profile, args.csv)
@@ -328,7 +343,8 @@ def cmd_encounters(args) -> int:
 
     scenes = [str(resolve_scenario(p)) for p in args.scenarios]
     rows = run_encounters(args.n, scenes, seed=args.seed, strategies=strategies, workers=args.workers,
-                          csv_path=args.out, noise_m=args.noise, latency_samples=args.latency, dropout=args.dropout)
+                          csv_path=args.out, noise_m=args.noise, latency_samples=args.latency, dropout=args.dropout,
+                          decision_budget_s=args.decision_budget)
     encounter_table(rows)
     return 0
 
@@ -493,6 +509,9 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--out", metavar="FILE", help="JSON summary with the event log (default: not written)")
     q.add_argument("--plot", metavar="FILE",
                    help="PNG: paths, distance to the obstacles, wheel velocities (default: not drawn)")
+    q.add_argument("--decision-budget", type=decision_budget_arg, default=None, metavar="S",
+                   help="wall-clock budget of each step's decisions (s), as a robot would run; none: iteration "
+                        "caps only, the same run on every machine (default none: a result to cite must repeat)")
     q.add_argument("--observations", metavar="FILE.csv",
                    help="replay recorded obstacle observations (columns t_s,id,x_m,y_m,radius_m); the "
                         "scenario's moving obstacles are then ignored (default: simulate them)")
@@ -511,6 +530,9 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--noise", type=float, default=0.0, help="observation noise sigma (m)")
     q.add_argument("--latency", type=int, default=0, help="observation latency (samples)")
     q.add_argument("--dropout", type=float, default=0.0, help="probability that an observation is lost")
+    q.add_argument("--decision-budget", type=decision_budget_arg, default=None, metavar="S",
+                   help="wall-clock budget of each step's decisions (s); none: iteration caps only, rows identical "
+                        "on every machine (default none)")
     q.add_argument("--out", metavar="FILE.csv", help="rows streamed here, one per encounter and strategy "
                    "(default: not written)")
     q.set_defaults(func=cmd_encounters)

@@ -100,7 +100,8 @@ class AvoidanceController:
                                    rescale_direction=st.rescale_direction, evade=bool(st.evade),
                                    evade_inline_iterations=int(st.evade_inline_iterations),
                                    jerk_limited=bool(st.jerk_limited), best_effort_gain_m=float(st.best_effort_gain_m),
-                                   nlp_static_margin_m=float(st.nlp_static_margin_m))
+                                   nlp_static_margin_m=float(st.nlp_static_margin_m),
+                                   retime_first=bool(st.retime_first))
         # a new plan must keep N over the window and a little beyond, not just the horizon
         self.ctx.verify_s = max(self.ctx.window_s, self.ctx.horizon_s) + st.verify_extra_s
         if strategy in ("auto", "rescale", "replan"):
@@ -125,6 +126,9 @@ class AvoidanceController:
         self.reasons: list[str] = []
         self.plans: list[dict] = []
         self.decision_times_s: list[float] = []
+        # wall-clock and CPU time of every step() (s; index = sample), for the real-time figures
+        self.step_times_s: list[float] = []
+        self.step_cpu_s: list[float] = []
         self._retry_at = -math.inf
         self._fails = 0  # consecutive decisions without a feasible option (retries back off)
         self._next_improve = -math.inf
@@ -166,17 +170,31 @@ class AvoidanceController:
     def step(self, t_s: float, pose, observations=()) -> Command:
         """The command for ``[t_s, t_s + Ts)`` from the measured ``pose`` ``(x_m, y_m,
         theta_rad)`` and the obstacles observed at ``t_s`` (dicts ``{"id", "t_s", "x_m",
-        "y_m", "radius_m"}``; no velocities, no future)."""
+        "y_m", "radius_m"}``; no velocities, no future). With ``decision_budget_s`` its
+        decisions end that long after the call (wall clock)."""
+        started = time.perf_counter(), time.process_time()
         est = self.tracker.update(float(t_s), observations)
         # radius-aware: how far each obstacle's contact distance exceeds N
         contact = self.robot_radius_m + est.radii + self.scenario.clearance_m
         est = Observation(est.t_s, est.positions, est.velocities, est.radii, est.ids,
                           np.maximum(contact - self.safety_m, 0.0))
-        return self.step_estimated(t_s, pose, est if len(est.positions) else None)
+        return self.step_estimated(t_s, pose, est if len(est.positions) else None, started=started)
 
-    def step_estimated(self, t_s: float, pose, obs: Observation | None) -> Command:
+    def step_estimated(self, t_s: float, pose, obs: Observation | None, *, started=None) -> Command:
         """:meth:`step` with the obstacle estimate given (positions, velocities, radii at
-        ``t_s``; None or empty: no moving obstacle known)."""
+        ``t_s``; None or empty: no moving obstacle known). ``started``: the step's
+        ``(perf_counter, process_time)`` at its start (default: now)."""
+        started = (time.perf_counter(), time.process_time()) if started is None else started
+        budget = self.settings.decision_budget_s
+        cpu = self.settings.decision_clock == "cpu"
+        self.ctx.clock = time.process_time if cpu else time.perf_counter
+        self.ctx.deadline_s = math.inf if budget is None else started[1 if cpu else 0] + budget
+        cmd = self._step(t_s, pose, obs)
+        self.step_times_s.append(time.perf_counter() - started[0])
+        self.step_cpu_s.append(time.process_time() - started[1])
+        return cmd
+
+    def _step(self, t_s: float, pose, obs: Observation | None) -> Command:
         t = float(t_s)
         pose = np.asarray(pose, dtype=float).copy()
         if self.is_done(t, pose):
@@ -356,6 +374,8 @@ class AvoidanceController:
             self.plans.append(plan_record(t1, self.plan, chosen.action))
             if chosen.feasible:
                 self._fails = 0
+                if ctx.improve_next:  # a re-timing adopted first: the window NLP tries from the next sample
+                    self._next_improve, self._improve_fails = t + Ts, 0
                 ev["reason"] = choice_reason(self.strategy, chosen, options)
                 self._in_episode = False
             else:  # best effort: keep deciding, as after a trigger with no option at all
@@ -380,7 +400,7 @@ class AvoidanceController:
         if chosen is None or not chosen.feasible:
             # decide again later, backing off (at the next sample if evasive manoeuvres wait)
             self._fails += 1
-            self._retry_at = t + (Ts if ctx.pending_evade else
+            self._retry_at = t + (Ts if ctx.pending_evade or ctx.continue_next else
                                   min(st.retry_s * 2 ** max(self._fails - 2, 0), st.retry_backoff_max * st.retry_s))
         self.events.append(ev)
 
@@ -415,6 +435,9 @@ class AvoidanceController:
         opt = replan_option(self.plan, obs, t1, self._state(nxt, wheels), self.ctx)
         solve = time.perf_counter() - t_dec
         self.decision_times_s.append(solve)
+        if opt.detail.get("cut") and not opt.feasible:  # the budget cut it: continued at the next sample
+            self._next_improve = t + Ts
+            self._improve_fails -= 1
         if opt.feasible and opt.time_loss_s < -st.improve_gain_s:
             self._improve_fails = 0
             late = self.plan.t_end - self.nominal[0].t_end

@@ -3,10 +3,11 @@ re-optimisation, evasive manoeuvres) and choose one."""
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import replace
 
 from .evade import evade_options
-from .replan import replan_option
+from .replan import BUDGET_SPENT, BUDGET_STOP, replan_option
 from .rescale import rescale_options
 from .types import ACTIONS, DecisionContext, Observation, Option, RobotState, Trajectory
 
@@ -26,14 +27,30 @@ def decide(strategy: str, plan: Trajectory, obs: Observation, t_start: float, st
     is feasible, the usable option predicted closest to N if it beats the current plan by
     ``ctx.best_effort_gain_m`` (a best effort: ``chosen.feasible`` is False); else None. ``options``: every
     option evaluated.
+
+    Real time: the options are evaluated cheap first (re-timing, then the window NLP, then
+    evasive manoeuvres). Without a decision budget (``ctx.deadline_s`` inf) evasive
+    manoeuvres join the decision only if the window NLP used at most
+    ``ctx.evade_inline_iterations`` iterations (and, with a budget, time is left), else they
+    are tried at the next sample (``ctx.pending_evade``). With a budget, a decision without a
+    feasible option that the budget cut sets ``ctx.continue_next`` (decide again at the next
+    sample): if the window NLP was cut before any start converged, it continues from its
+    iterate then (once: :func:`unfinished`), the evasive manoeuvres after it; evasive
+    manoeuvres the budget cut are tried first at the next sample. With ``ctx.retime_first`` and
+    ``auto``, a feasible re-timing ends the decision (``ctx.improve_next``: the window NLP
+    tries to improve on it from the next sample).
     """
     options: list[Option] = []
     retimed: list[Option] = []
+    ctx.continue_next = ctx.improve_next = False
+    budget = math.isfinite(ctx.deadline_s)
     if strategy in ("auto", "rescale", "replan"):
         retimed = rescale_options(plan, obs, t_start, ctx)
         if strategy != "replan":
             options.extend(retimed)
-    if strategy in ("auto", "replan"):
+    cheap = strategy == "auto" and ctx.retime_first and any(o.feasible for o in retimed)
+    ctx.improve_next = cheap
+    if strategy in ("auto", "replan") and not cheap:
         # a feasible re-timed plan is a feasible start for the NLP (with strategy replan it
         # is only that: the plan adopted is the NLP's)
         hints = [o.plan for o in retimed if o.feasible]
@@ -43,12 +60,22 @@ def decide(strategy: str, plan: Trajectory, obs: Observation, t_start: float, st
             options.extend(evade_options(plan, obs, t_start, state, ctx))
         else:
             options.append(replan_option(plan, obs, t_start, replace(state, hints=tuple(hints)), ctx))
+            starts = options[-1].detail.get("starts") or ()
             if ctx.evade and not any(o.feasible for o in options):
-                used = sum(st["iterations"] for st in options[-1].detail.get("starts") or ())
-                if used <= ctx.evade_inline_iterations:
-                    options.extend(evade_options(plan, obs, t_start, state, ctx))
+                used = sum(st["iterations"] for st in starts)
+                if budget and unfinished(starts):
+                    ctx.continue_next = True  # the NLP continues at the next sample, evasion after it
+                elif used <= ctx.evade_inline_iterations and ctx.clock() < ctx.deadline_s:
+                    evasions = evade_options(plan, obs, t_start, state, ctx)
+                    options.extend(evasions)
+                    ctx.pending_evade = budget and not any(o.feasible for o in evasions) and any(
+                        o.detail.get("cut") for o in evasions)  # the budget cut them: again, first, next sample
                 else:  # keep the decision within the sample time: evade at the next one
                     ctx.pending_evade = True
+            elif budget and unfinished(starts):
+                ctx.continue_next = True
+    if budget and not any(o.feasible for o in options) and (ctx.pending_evade or any(o.detail.get("cut") for o in options)):
+        ctx.continue_next = True
     feasible = [o for o in options if o.feasible]
     if feasible:
         return min(feasible, key=lambda o: (loss_key(o), ACTIONS.index(o.action))), options
@@ -58,6 +85,15 @@ def decide(strategy: str, plan: Trajectory, obs: Observation, t_start: float, st
         if best.predicted_min_distance_m > current_min_m + ctx.best_effort_gain_m:
             return best, options
     return None, options
+
+
+def unfinished(starts) -> bool:
+    """Whether the window NLP is worth continuing at the next sample: the budget cut it before
+    any start converged, and it was not itself a continuation (one sample of it, then the
+    evasive manoeuvres)."""
+    converged = any(s["status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level") for s in starts)
+    cut = any(s["status"] in (BUDGET_STOP, BUDGET_SPENT) for s in starts)
+    return cut and not converged and not (starts and starts[0]["start"] == "continued")
 
 
 def loss_key(o: Option) -> float:

@@ -66,7 +66,8 @@ from .monitor import verify_plan
 from .types import SUBSTEPS, DecisionContext, Observation, Option, RobotState, Trajectory
 
 __all__ = ["ReplanNLP", "replan_option", "checked_option", "jerk_args", "window_trajectory", "deflected_start",
-           "bspline2_fit", "bspline2"]
+           "bspline2_fit", "bspline2", "deadline_callback", "shifted_iterate", "shifted_rows", "BUDGET_STOP",
+           "BUDGET_SPENT"]
 
 _CACHE: dict = {}
 
@@ -105,6 +106,9 @@ class ReplanNLP:
         self.n_tail = int(max(1, round(tail_s / self.Ts)))
         self._opti = None
         self.last = None  # previous solution: (t_start, X, U)
+        self.cont = None  # a capped solve to continue at the next sample (see :meth:`solve`)
+        #: warm-start a continued solve's constraint multipliers too (shifted with its nodes)
+        self.warm_duals = True
         self.force_static: set = set()
         # largest second difference of a wheel command (m/s) with the jerk limit kept
         self.jerk_step = 0.97 * robot.max_wheel_jerk_mps3 * self.Ts**2
@@ -186,6 +190,12 @@ class ReplanNLP:
         v = 0.5 * (U[0, :] + U[1, :])
         om = (U[0, :] - U[1, :]) / D
         opti.subject_to(X[:, 0] == p0)
+        blocks = []  # (first row, rows, rows per node) of the constraints indexed by node
+
+        def node_rows(g0: int, per: int) -> None:
+            blocks.append((g0, opti.ng - g0, per))
+
+        g0 = opti.ng
         for j in range(M):
             a = 0.5 * om[j] * Ts
             a2 = a * a
@@ -195,17 +205,26 @@ class ReplanNLP:
             opti.subject_to(X[0, j + 1] == X[0, j] + chord * ca.cos(mid))
             opti.subject_to(X[1, j + 1] == X[1, j] + chord * ca.sin(mid))
             opti.subject_to(X[2, j + 1] == X[2, j] + 2 * a)
+        node_rows(g0, 3)
+        g0 = opti.ng
         opti.subject_to(opti.bounded(-vlim, ca.vec(U), vlim))
+        node_rows(g0, 2)
         fwd_lo = opti.parameter()  # lower bound on V_R + V_L: 0 drives forward only, -2 vlim may reverse
+        g0 = opti.ng
         opti.subject_to(U[0, :] + U[1, :] >= fwd_lo)
+        node_rows(g0, 1)
         opti.subject_to(opti.bounded(-dlim, U[:, 0] - u_prev, dlim))
         # wheel jerk: second differences of the commands (from the two last ones sent), so that
         # the jerk-limited wheel filter can follow the plan without lag (a huge bound: no limit)
         u_prev2 = opti.parameter(2)
         jlim = opti.parameter()
         Uh = ca.horzcat(u_prev2, u_prev, U)
+        g0 = opti.ng
         opti.subject_to(opti.bounded(-jlim, ca.vec(Uh[:, 2:] - 2 * Uh[:, 1:-1] + Uh[:, :-2]), jlim))
+        node_rows(g0, 2)
+        g0 = opti.ng
         opti.subject_to(opti.bounded(-dlim, ca.vec(U[:, 1:] - U[:, :-1]), dlim))
+        node_rows(g0, 2)
         # moving obstacles at the nodes, soft with an L1 penalty (always feasible, so IPOPT
         # converges; any slack left means "not kept"). Between nodes the relative motion is
         # at most ~0.3 m per step: the dip below the node distances (< 1.5 cm) is inside the
@@ -214,18 +233,25 @@ class ReplanNLP:
         g0 = opti.ng
         opti.subject_to(ca.vec(slack) >= 0)
         slack_rows = list(range(g0, opti.ng))  # rows of the slack bounds (initial multipliers below)
+        node_rows(g0, K)
         for k in range(K):
             dx = X[0, 1:] - obs[2 * k, 1:M + 1]
             dy = X[1, 1:] - obs[2 * k + 1, 1:M + 1]
+            g0 = opti.ng
             opti.subject_to(dx * dx + dy * dy + slack[k, :] >= need2[k])
+            node_rows(g0, 1)
         # static obstacles: hard, at the nodes (steps of <= 10 cm: a chord between two nodes
         # outside radius + 1 cm cannot cut radius + clearance; the window is certified after)
         for s_ in range(S):
             dx = X[0, 1:] - st[0, s_]
             dy = X[1, 1:] - st[1, s_]
+            g0 = opti.ng
             opti.subject_to(dx * dx + dy * dy >= st[2, s_] ** 2)
-        opti.subject_to(opti.bounded(box[0], ca.vec(X[0, 1:]), box[1]))
-        opti.subject_to(opti.bounded(box[2], ca.vec(X[1, 1:]), box[3]))
+            node_rows(g0, 1)
+        for lo, row, hi in ((box[0], X[0, 1:], box[1]), (box[2], X[1, 1:], box[3])):
+            g0 = opti.ng
+            opti.subject_to(opti.bounded(lo, ca.vec(row), hi))
+            node_rows(g0, 1)
         opti.subject_to(opti.bounded(z_lo, z, z_hi))
         # rejoin
         basis = ca.vertcat(*[bspline2(z - i, ca) for i in range(P)])
@@ -253,7 +279,10 @@ class ReplanNLP:
         pull = ca.sumsqr(X[:2, :] - ref)
         opti.minimize(-10.0 * loss_per_z * z + 0.05 * smooth + w_ref * pull
                       + 1e4 * (ca.sum1(ca.vec(slack)) + ca.sum1(ca.vec(slack_t))))
-        opti.solver("ipopt", {"expand": True, "print_time": False, "detect_simple_bounds": True},
+        # the decision budget: IPOPT asks this callback after every iteration whether to stop
+        stop = deadline_callback(opti.nx, opti.ng, opti.np)
+        opti.solver("ipopt", {"expand": True, "print_time": False, "detect_simple_bounds": True,
+                              "iteration_callback": stop},
                     {"print_level": 0, "sb": "yes", "max_iter": self.max_iter, "tol": 1e-6, "acceptable_tol": 1e-4,
                      "acceptable_iter": 5, "mu_strategy": "adaptive", "mu_init": 1e-3,
                      # the starts are good guesses: do not push them far into the interior
@@ -269,14 +298,14 @@ class ReplanNLP:
         self._opti = {"opti": opti, "X": X, "U": U, "z": z, "slack": slack, "slack_t": slack_t, "z_step": z_step, "p0": p0, "u_prev": u_prev, "obs": obs,
                       "need2": need2, "st": st, "box": box, "plan": plan, "z_lo": z_lo, "z_hi": z_hi,
                       "z_half": z_half, "ref": ref, "w_ref": w_ref, "loss_per_z": loss_per_z, "fwd_lo": fwd_lo,
-                      "lam0": lam0, "u_prev2": u_prev2, "jlim": jlim}
+                      "lam0": lam0, "u_prev2": u_prev2, "jlim": jlim, "stop": stop, "blocks": tuple(blocks)}
         _CACHE[key] = self._opti
 
     # -- solve
     def solve(self, plan: Trajectory, obs, t_start: float, pose0, u_prev, need_m: float, scenario,
               hints=(), pre=(), static_margin_m: float = 0.01, budget_iterations: int | None = None,
               reverse: bool = False, use_previous: bool = True, starts=(), u_prev2=None,
-              jerk_limited: bool = False):
+              jerk_limited: bool = False, deadline_s: float = math.inf, clock=time.perf_counter):
         """Solve the window NLP from one or more starts.
 
         Starts, in order: each of ``pre`` (other plans from the same state, e.g. a re-timed
@@ -284,7 +313,15 @@ class ReplanNLP:
         solve was less than half a window ago) or else the plan's own window, then each of
         ``hints``; the first start whose result keeps N is taken, and no new start
         begins once ``budget_iterations`` IPOPT iterations are used (iteration counts, not
-        clock time, so that a run is deterministic whatever the machine's load). A start from another plan re-optimises the window
+        clock time, so that a run is deterministic whatever the machine's load) or once the
+        ``clock`` (:func:`time.perf_counter` or :func:`time.process_time`) reaches ``deadline_s``,
+        at which IPOPT also stops (status ``User_Requested_Stop``; inf: no deadline, and the
+        solve is exactly as without a budget). With a deadline, anytime: an iterate stopped
+        before convergence (by the deadline or the iteration cap) that is feasible to 1e-4
+        with no obstacle slack left is an answer (checked independently like any other); and
+        a solve for ``plan`` whose best start stopped without one is continued at the next
+        call for the same plan (``use_previous``, within half a window): that start first,
+        from its own iterate shifted to the new ``t_start``, primal and (``warm_duals``) dual. A start from another plan re-optimises the window
         of *that* plan and rejoins it (a feasible re-timed plan is then a feasible start, and
         the NLP can only improve on it). ``starts``: explicit ``(name, base, (X, U, tau_e))``
         starts tried first (the evasive manoeuvres); ``reverse``: the body speed may be
@@ -324,23 +361,35 @@ class ReplanNLP:
         opti.set_value(o["fwd_lo"], -2.0 * self.robot.max_wheel_speed_mps if reverse else 0.0)
 
         starts_in = []
+        continued = []
+        cont = None
+        if use_previous:  # a solve of another kind (an evasive manoeuvre) leaves it for later
+            cont, self.cont = self.cont, None
+        duals = {}  # start name -> initial constraint multipliers (default lam0)
+        if cont is not None and use_previous and cont["plan"] is plan:
+            n_sh = int(round((t_start - cont["t"]) / Ts))
+            if 0 <= n_sh < M // 2:
+                X_g, U_g = shifted_iterate(cont["X"], cont["U"], n_sh, pose0)
+                continued.append(("continued", cont["base"], (X_g, U_g, cont["tau_e"] + n_sh * Ts)))
+                if self.warm_duals and cont["lam_g"] is not None:
+                    duals["continued"] = shifted_rows(cont["lam_g"], o["blocks"], n_sh)
         if self.last is not None and use_previous:
             t_last, X_last, U_last, tau_e_last = self.last
             n_sh = int(round((t_start - t_last) / Ts))
             if 0 <= n_sh < M // 2:
-                X_g = np.concatenate([X_last[:, n_sh:], np.repeat(X_last[:, -1:], n_sh, axis=1)], axis=1)
-                U_g = np.concatenate([U_last[:, n_sh:], np.repeat(U_last[:, -1:], n_sh, axis=1)], axis=1)
-                X_g[:, 0] = pose0
+                X_g, U_g = shifted_iterate(X_last, U_last, n_sh, pose0)
                 starts_in.append(("previous", plan, (X_g, U_g, tau_e_last + n_sh * Ts)))
         if not starts_in and plan is not None:
             starts_in.append(("plan", plan, None))
         budget = self.budget_iterations if budget_iterations is None else int(budget_iterations)
-        starts_in = (list(starts) + [(f"retimed{i}", h, None) for i, h in enumerate(pre)] + starts_in
+        starts_in = (continued + list(starts) + [(f"retimed{i}", h, None) for i, h in enumerate(pre)] + starts_in
                      + [(f"hint{i}", h, None) for i, h in enumerate(hints)])
         best = None
         starts = []
+        stop = o["stop"]
+        anytime = math.isfinite(deadline_s)
         for name, base, guess in starts_in:
-            if starts and sum(x["iterations"] for x in starts) >= budget:
+            if starts and (sum(x["iterations"] for x in starts) >= budget or clock() >= deadline_s):
                 break
             t_s = time.perf_counter()
             near = None if guess is None else np.asarray(guess[0])[:2].T
@@ -360,29 +409,41 @@ class ReplanNLP:
             tail = base.sample(tau_a + dz * (z_g + (Ts / dz) * np.arange(1, NT + 1)))[:, :2]
             d2t = np.sum((tail[None] - pred[:, M + 1:]) ** 2, axis=2)
             opti.set_initial(o["slack_t"], np.maximum(need_k[:, None]**2 - d2t, 0.0) + 1e-4)
-            opti.set_initial(opti.lam_g, o["lam0"])
-            with solve_boundary():  # Ctrl-C inside IPOPT stops the run here, not swallowed
-                try:
-                    opti.solve_limited()
-                except RuntimeError:  # a failed solve (e.g. locally infeasible): read the last iterate
-                    pass
-            stats = opti.stats()
-            status = stats.get("return_status", "")
-            conv = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-            val = opti.debug.value
-            Xs = np.array(val(o["X"])).reshape(3, M + 1)
-            Us = np.array(val(o["U"])).reshape(2, M)
-            zs = float(val(o["z"]))
-            slack = max(float(np.max(np.array(val(o["slack"])))), float(np.max(np.array(val(o["slack_t"])))))
+            lam_init = duals.get(name, o["lam0"])
+            opti.set_initial(opti.lam_g, lam_init)
+            if clock() >= deadline_s:
+                # no time left for even one iteration: the start itself is the iterate, continued next time
+                status, conv, its, n_it = BUDGET_SPENT, False, {}, 0
+                Xs, Us, zs, slack, lam = np.asarray(X_g), np.asarray(U_g), z_g, math.inf, lam_init
+            else:
+                stop.deadline_s, stop.clock = deadline_s, clock
+                with solve_boundary():  # Ctrl-C inside IPOPT stops the run here, not swallowed
+                    try:
+                        opti.solve_limited()
+                    except RuntimeError:  # a failed solve (e.g. locally infeasible): read the last iterate
+                        pass
+                    finally:
+                        stop.deadline_s = math.inf
+                stats = opti.stats()
+                status = stats.get("return_status", "")
+                conv = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+                its, n_it = stats.get("iterations", {}), int(stats.get("iter_count", -1))
+                val = opti.debug.value
+                Xs = np.array(val(o["X"])).reshape(3, M + 1)
+                Us = np.array(val(o["U"])).reshape(2, M)
+                zs = float(val(o["z"]))
+                slack = max(float(np.max(np.array(val(o["slack"])))), float(np.max(np.array(val(o["slack_t"])))))
+                lam = np.array(val(opti.lam_g)).reshape(-1) if self.warm_duals else None
             tau_e = tau_a + zs * dz
             # an iterate stopped early (CPU time) that is feasible is usable too: the answer is
             # checked independently afterwards (integration, limits, certificate, clearance)
-            its = stats.get("iterations", {})
             inf_pr = float(its["inf_pr"][-1]) if its and its.get("inf_pr") else math.inf
-            feasible = slack < 1e-6 and (conv or inf_pr < 1e-7)
+            # with a budget, an anytime answer: a stopped iterate feasible to 1e-4 (the dynamics
+            # rows in m: far inside the rejoin and clearance checks that follow)
+            feasible = slack < 1e-6 and (conv or inf_pr < (1e-4 if anytime else 1e-7))
             cand = {"ok": feasible, "converged": conv, "inf_pr": inf_pr, "status": status, "U": Us.T, "X": Xs.T,
                     "tau_e": tau_e, "base": base, "arrival_s": base.t_end + (t_start + M * Ts - tau_e),
-                    "slack_m2": slack, "iterations": int(stats.get("iter_count", -1)), "start": name}
+                    "slack_m2": slack, "iterations": n_it, "start": name, "lam_g": lam}
             starts.append({"start": name, "status": status, "slack_m2": slack, "arrival_s": cand["arrival_s"],
                            "iterations": cand["iterations"], "time_s": time.perf_counter() - t_s})
             if best is None or _rank(cand) > _rank(best):
@@ -391,13 +452,19 @@ class ReplanNLP:
                 break
         best["solve_time_s"] = time.perf_counter() - t0
         best["starts"] = starts
+        best["cut"] = any(x["status"] in (BUDGET_STOP, BUDGET_SPENT) for x in starts)
         if best["ok"]:
             best["reason"] = ""
             self.last = (t_start, best["X"].T, best["U"].T, best["tau_e"]) if best["base"] is plan else None
         else:
             self.last = None
             if not best["converged"]:
-                best["reason"] = f"IPOPT: {best['status']}"
+                best["reason"] = (f"decision budget spent (IPOPT: {best['status']}, {best['iterations']} iterations): "
+                                  "continued at the next sample" if best["status"] in (BUDGET_STOP, BUDGET_SPENT)
+                                  else f"IPOPT: {best['status']}")
+                if plan is not None and use_previous and anytime:
+                    self.cont = {"t": t_start, "plan": plan, "base": best["base"], "X": best["X"].T,
+                                 "U": best["U"].T, "tau_e": best["tau_e"], "lam_g": best["lam_g"]}
             else:
                 gap = need_m - math.sqrt(max(need_m**2 - best["slack_m2"], 0.0))
                 best["reason"] = (f"no re-optimised window keeps N + margin (best local solution {gap:.3f} m short)")
@@ -473,6 +540,69 @@ class ReplanNLP:
         K = obs_par.shape[0] // 2
         return np.stack([(X_g[0, 1:] - obs_par[2 * k, 1:]) ** 2 + (X_g[1, 1:] - obs_par[2 * k + 1, 1:]) ** 2
                          for k in range(K)])
+
+
+#: IPOPT's status when the decision budget's callback stopped it, and ours when no time was left to start
+BUDGET_STOP = "User_Requested_Stop"
+BUDGET_SPENT = "Decision_Budget_Spent"
+
+
+def deadline_callback(nx: int, ng: int, n_par: int):
+    """A :class:`casadi.Callback` for IPOPT's ``iteration_callback``: after every iteration it
+    asks IPOPT to stop once its ``clock`` (default :func:`time.perf_counter`) reaches its
+    ``deadline_s`` attribute (inf: never), so that a solve ends within the decision budget (status
+    ``User_Requested_Stop``, the last iterate readable)."""
+    import casadi as ca
+
+    class DeadlineStop(ca.Callback):
+        def __init__(self):
+            ca.Callback.__init__(self)
+            self.deadline_s = math.inf
+            self.clock = time.perf_counter
+            self.sizes = {"x": nx, "lam_x": nx, "g": ng, "lam_g": ng, "f": 1, "p": n_par, "lam_p": n_par}
+            self.construct("deadline_stop", {})
+
+        def get_n_in(self):
+            return ca.nlpsol_n_out()
+
+        def get_n_out(self):
+            return 1
+
+        def get_name_in(self, i):
+            return ca.nlpsol_out(i)
+
+        def get_name_out(self, i):
+            return "stop"
+
+        def get_sparsity_in(self, i):
+            return ca.Sparsity.dense(self.sizes[ca.nlpsol_out(i)], 1)
+
+        def eval(self, arg):
+            return [1.0 if self.clock() >= self.deadline_s else 0.0]
+
+    return DeadlineStop()
+
+
+def shifted_iterate(X: np.ndarray, U: np.ndarray, n_sh: int, pose0) -> tuple[np.ndarray, np.ndarray]:
+    """An iterate ``X (3, M + 1)``, ``U (2, M)`` moved ``n_sh`` samples on (the last node and
+    command held at the end), its first node the robot's pose ``pose0``: a warm start at a
+    later sample."""
+    X_g = np.concatenate([X[:, n_sh:], np.repeat(X[:, -1:], n_sh, axis=1)], axis=1)
+    U_g = np.concatenate([U[:, n_sh:], np.repeat(U[:, -1:], n_sh, axis=1)], axis=1)
+    X_g[:, 0] = pose0
+    return X_g, U_g
+
+
+def shifted_rows(lam: np.ndarray, blocks, n_sh: int) -> np.ndarray:
+    """Constraint multipliers moved ``n_sh`` nodes on: within each node-indexed block
+    ``(first row, rows, rows per node)`` the rows of node ``j + n_sh`` become node ``j``'s (the
+    last node's repeated at the end); the other rows (start, rejoin, tail) are kept."""
+    out = np.array(lam, dtype=float)
+    for g0, n, per in blocks:
+        seg = out[g0:g0 + n].copy()
+        k = min(n_sh * per, n - per)
+        out[g0:g0 + n] = np.concatenate([seg[k:], np.tile(seg[n - per:], k // per)])
+    return out
 
 
 def _pad_pred(pred, K, pose0):
@@ -610,7 +740,7 @@ def checked_option(res: dict, plan: Trajectory, obs: Observation, t_start: float
     when no option keeps N, with the predicted shortfall)."""
     robot = ctx.robot
     N = ctx.safety_m
-    detail = {"mode": mode, "status": res["status"], "starts": res.get("starts")}
+    detail = {"mode": mode, "status": res["status"], "starts": res.get("starts"), "cut": bool(res.get("cut"))}
     if not (res["ok"] or res.get("converged") or res.get("inf_pr", math.inf) < 1e-7):
         return Option("replan", False, reason=res["reason"], solve_time_s=time.perf_counter() - t0, detail=detail)
     U = res["U"]
@@ -657,6 +787,7 @@ def checked_option(res: dict, plan: Trajectory, obs: Observation, t_start: float
 
 
 def jerk_args(state: RobotState, ctx: DecisionContext) -> dict:
-    """The NLP's per-run keywords: the jerk rows (from the two last commands, when the run is
-    jerk-limited) and the static margin at the nodes."""
-    return {"u_prev2": state.wheels_prev, "jerk_limited": ctx.jerk_limited, "static_margin_m": ctx.nlp_static_margin_m}
+    """The NLP's per-decision keywords: the jerk rows (from the two last commands, when the
+    run is jerk-limited), the static margin at the nodes and the step's deadline."""
+    return {"u_prev2": state.wheels_prev, "jerk_limited": ctx.jerk_limited, "static_margin_m": ctx.nlp_static_margin_m,
+            "deadline_s": ctx.deadline_s, "clock": ctx.clock}

@@ -277,6 +277,8 @@ class RescaleQP:
         self._A_eval = {"full": A.copy(), "speed": A_s.copy()}  # for the violation check
         self._pending: dict = {}
         self._solvers: dict = {}
+        self.time_limit_s = 0.0  # OSQP's time_limit for the next solve (s; 0: none)
+        self._limited: set = set()  # workspaces whose time_limit is set
         self._last: dict = {}
         self._cvx = None
         if backend == "osqp":  # the workspaces of :func:`rescale_options`' keys, set up here (about
@@ -324,7 +326,7 @@ class RescaleQP:
     # -- solve
     def solve(self, tau: np.ndarray, V: np.ndarray, alpha: np.ndarray, t0: float, T_lo: np.ndarray,
               T_hi: np.ndarray, v_limit: float, a_limit: float, end_free: bool = False,
-              key: str = "default") -> QPSolution:
+              key: str = "default", deadline_s: float = math.inf, clock=time.perf_counter) -> QPSolution:
         """Solve the rescaling QP.
 
         Parameters
@@ -336,6 +338,9 @@ class RescaleQP:
         v_limit, a_limit : wheel speed and acceleration limits the QP enforces.
         end_free : the window ends at the goal (no return to the planned speed required).
         key : warm-start slot (one OSQP workspace per key, e.g. per pass direction).
+        deadline_s, clock : the time on ``clock`` to give up by (the decision budget: no solve
+            starts after it and, on the wall clock, OSQP's ``time_limit`` stops one running into
+            it; inf: none).
         """
         t_start = time.perf_counter()
         n, n1 = self.n, self.n + 1
@@ -371,6 +376,11 @@ class RescaleQP:
         backtracks = 0
         it = 0
         while it <= self.scp_iterations:
+            left_s = deadline_s - clock()
+            if left_s <= 0.0:
+                return QPSolution(False, None, None, "budget", it, time.perf_counter() - t_start,
+                                  reason="decision budget spent", admm_iterations=admm)
+            self.time_limit_s = left_s if math.isfinite(left_s) and clock is time.perf_counter else 0.0
             coef, lo_a, hi_a = self._accel_rows(wbar, sbar, V, alpha, dtau, a_limit)
             if it == 0:  # first solve without the acceleration rows: a linearisation point
                 lo_a = np.full_like(lo_a, -np.inf)  # near the answer even for large changes
@@ -457,6 +467,9 @@ class RescaleQP:
         else:
             s.update(Px=Px, Ax=Ax, q=q, l=l, u=u)
         s = self._solvers[slot]
+        if self.time_limit_s > 0.0 or slot in self._limited:
+            s.update_settings(time_limit=self.time_limit_s)
+            (self._limited.add if self.time_limit_s > 0.0 else self._limited.discard)(slot)
         if first:
             s.warm_start(x=guess)
         elif key in self._pending:
@@ -641,6 +654,9 @@ def rescale_options(plan: Trajectory, obs: Observation, t_start: float, ctx: Dec
         t0c = time.perf_counter()
         action = "speed_up" if combo[0] == 0 else "slow_down"
         label = ", ".join(f"obstacle {z[0]} {'before' if c == 0 else 'after'}" for z, c in zip(zones, combo))
+        if ctx.clock() >= ctx.deadline_s:
+            out.append(Option(action, False, reason="decision budget spent", detail={"zones": label, "cut": True}))
+            continue
         T_lo = np.full(qp.n + 1, -np.inf)
         T_hi = np.full(qp.n + 1, np.inf)
         bad = ""
@@ -667,9 +683,11 @@ def rescale_options(plan: Trajectory, obs: Observation, t_start: float, ctx: Dec
             continue
         tried += 1
         key = "before" if all(c == 0 for c in combo) else "after" if all(c == 1 for c in combo) else "mixed"
-        sol = qp.solve(tau, V, alpha, t_start, T_lo, T_hi, vlim, alim, end_free=end_free, key=key)
+        sol = qp.solve(tau, V, alpha, t_start, T_lo, T_hi, vlim, alim, end_free=end_free, key=key,
+                       deadline_s=ctx.deadline_s, clock=ctx.clock)
         if not sol.ok:
-            out.append(Option(action, False, reason=sol.reason or sol.status, detail={"zones": label},
+            cut = sol.status == "budget" or "time limit" in sol.status
+            out.append(Option(action, False, reason=sol.reason or sol.status, detail={"zones": label, "cut": cut},
                               solve_time_s=time.perf_counter() - t0c))
             continue
         new = warp_trajectory(plan, tau, sol.T, sol.w, t_start)

@@ -275,6 +275,7 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", no
         "decision_time_s": {"median": float(np.median(ctrl.decision_times_s)) if ctrl.decision_times_s else 0.0,
                             "max": float(np.max(ctrl.decision_times_s)) if ctrl.decision_times_s else 0.0,
                             "n": len(ctrl.decision_times_s)},
+        "step_time_s": step_time_stats(ctrl.step_times_s, Ts),
         "static_guard_commands": int(ctrl.guarded),
         "duration_s": round(duration, 6),
         "nominal_duration_s": round(nominal_duration, 6),
@@ -302,12 +303,24 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", no
                      "margin_m": st.margin_m, "window_s": ctrl.ctx.window_s, "rescale_direction": st.rescale_direction,
                      "sample_time_s": Ts, "qp_backend": st.qp_backend, "jerk_limited": bool(st.jerk_limited),
                      "jerk_feedback_gain": st.jerk_feedback_gain,
-                     "evade": bool(st.evade)},
+                     "evade": bool(st.evade), "decision_budget_s": st.decision_budget_s,
+                     "decision_clock": st.decision_clock, "retime_first": bool(st.retime_first)},
         "wall_time_s": time.perf_counter() - t_wall,
     }
     return AvoidanceRun(profile=profile, check=check, nominal_profile=nom_profile, summary=summary,
                         obstacle_tracks=tracks, distance_t_s=tf, distance_m=dist, executed_path_m=xyf,
-                        nominal_path_m=nom.polyline(), plans=tuple(ctrl.plans))
+                        nominal_path_m=nom.polyline(), plans=tuple(ctrl.plans),
+                        step_time_s=tuple(ctrl.step_times_s), step_cpu_s=tuple(ctrl.step_cpu_s))
+
+
+def step_time_stats(times_s, Ts: float) -> dict:
+    """Wall-clock time of the controller's steps (s): median, p99, max, count and the share
+    over the sample time ``Ts``."""
+    t = np.asarray(times_s, dtype=float)
+    if not len(t):
+        return {"median": 0.0, "p99": 0.0, "max": 0.0, "n": 0, "over_sample_time": 0.0}
+    return {"median": float(np.median(t)), "p99": float(np.quantile(t, 0.99)), "max": float(t.max()),
+            "n": int(len(t)), "over_sample_time": float(np.mean(t > Ts))}
 
 
 def fine_executed(poses: np.ndarray, vr: np.ndarray, vl: np.ndarray, Ts: float, D: float, sub: int = 10):

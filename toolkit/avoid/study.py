@@ -165,12 +165,53 @@ def run_encounter(task: EncounterTask) -> list[dict]:
             "min_static_clearance_m": s["min_static_clearance_m"], "static_clearance_kept": s["static_clearance_kept"],
             "final_position_error_m": s["final_position_error_m"], "guarded_commands": s["static_guard_commands"],
             "decision_times_s": list(run_decisions(s)),
+            **step_timing(run, s["events"], sc.robot.sample_time_s),
             "actions": "+".join(f"{a}{n}" for a, n in s["actions"].items() if n),
             "solve_times_s": solves, "rescale_times_s": rescale_t, "replan_times_s": replan_t, "nlp_times_s": nlp_t,
             "geometry": geometry,
             "reason": last_reason[:200], "wall_s": time.perf_counter() - t0,
+            "load_1min": os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan,
         })
     return rows
+
+
+def step_timing(run, events, Ts: float) -> dict:
+    """The run's step times (s): every step's wall clock and CPU time (``step_times_s``,
+    ``step_cpu_s``), and those of the steps that took a decision at a trigger
+    (``trigger_times_s``, ``trigger_cpu_times_s``: the whole step, not just the solve)."""
+    wall, cpu = list(run.step_time_s), list(run.step_cpu_s)
+    ks = sorted({int(round(e["t_s"] / Ts)) for e in events
+                 if e.get("options") is not None and e.get("trigger") is None})
+    ks = [k for k in ks if k < len(wall)]
+    return {"step_times_s": wall, "step_cpu_s": cpu, "trigger_times_s": [wall[k] for k in ks],
+            "trigger_cpu_times_s": [cpu[k] for k in ks]}
+
+
+def timing_table(rows, Ts: float = 0.2, out=None) -> None:
+    """The real-time figures per strategy: the wall-clock time of the steps that took a
+    decision at a trigger and of all steps (median, p99, max, share over ``Ts``), the CPU time
+    of the same steps (less load-dependent), and the load average seen by the workers."""
+    out = sys.stdout if out is None else out
+    load = [r["load_1min"] for r in rows if isinstance(r.get("load_1min"), (int, float)) and math.isfinite(r["load_1min"])]
+    print(f"\nstep times (ms; wall clock, and CPU time per step, process_time; load average (1 min) seen by the "
+          f"workers: median {_q(load, 0.5, 1.0, '{:.1f}').strip()}, max {max(load, default=math.nan):.1f})", file=out)
+    hdr = (f"{'strategy':9s} {'':>5s} {'n':>7s} {'med':>7s} {'p99':>7s} {'max':>7s} {'> Ts':>7s} "
+           f"{'cpu med':>7s} {'cpu p99':>7s} {'cpu max':>7s} {'cpu>Ts':>7s}")
+    print(hdr, file=out)
+    print("-" * len(hdr), file=out)
+    for s in STUDY_STRATEGIES:
+        rs = [r for r in rows if r["strategy"] == s]
+        if not rs or s == "none":
+            continue
+        for label, wk, ck in (("trig", "trigger_times_s", "trigger_cpu_times_s"), ("all", "step_times_s", "step_cpu_s")):
+            w = np.array([t for r in rs for t in r.get(wk) or ()])
+            c = np.array([t for r in rs for t in r.get(ck) or ()])
+            if not len(w):
+                continue
+            over = lambda x: f"{100.0 * np.mean(x > Ts):6.2f}%" if len(x) else "      -"
+            print(f"{s:9s} {label:>5s} {len(w):7d} {_q(w, 0.5, 1e3, '{:7.1f}')} {_q(w, 0.99, 1e3, '{:7.1f}')} "
+                  f"{1e3 * w.max():7.1f} {over(w)} {_q(c, 0.5, 1e3, '{:7.1f}')} {_q(c, 0.99, 1e3, '{:7.1f}')} "
+                  f"{1e3 * c.max() if len(c) else math.nan:7.1f} {over(c)}", file=out)
 
 
 def _pct(x):
@@ -227,6 +268,7 @@ def encounter_table(rows, out=None):
               f"median {1e3 * float(np.median(steps)):.1f} ms, p99 {1e3 * float(np.quantile(steps, 0.99)):.1f} ms, "
               f"max {1e3 * max(steps):.1f} ms, over the sample time (0.2 s): {100 * np.mean(np.array(steps) > 0.2):.2f} %",
               file=out)
+    timing_table(rows, out=out)
     print("wheel jerk within the limit (second differences, whether or not jerk-limited): "
           + ", ".join(f"{s} {_pct([r['jerk_ok'] for r in rs]).strip()} (max {max(r['max_jerk_mps3'] for r in rs):.1f} "
                       f"m/s^3)" for s, rs in by.items() if rs), file=out)
@@ -265,11 +307,19 @@ def encounter_table(rows, out=None):
                   f"breach {r['breach_m']:.3f} m; {geo.get(r['encounter'], '')}", file=out)
 
 
-CSV_SKIP = ("solve_times_s", "rescale_times_s", "replan_times_s", "nlp_times_s", "decision_times_s", "geometry")
+CSV_SKIP = ("solve_times_s", "rescale_times_s", "replan_times_s", "nlp_times_s", "decision_times_s",
+            "trigger_times_s", "trigger_cpu_times_s", "geometry")
+#: every step's times: summarised in the CSV (median, p99, max ms), not listed
+CSV_STEPS = ("step_times_s", "step_cpu_s")
 
 
 def _csv_row(r: dict) -> dict:
-    row = {k: (repr(v) if isinstance(v, float) else v) for k, v in r.items() if k not in CSV_SKIP}
+    row = {k: (repr(v) if isinstance(v, float) else v) for k, v in r.items() if k not in CSV_SKIP + CSV_STEPS}
+    for k in CSV_STEPS:
+        x = r.get(k) or [0.0]
+        base = k.replace("_s", "_ms", 1) if k.endswith("_s") else k
+        for q, name in ((0.5, "med"), (0.99, "p99"), (1.0, "max")):
+            row[f"{base}_{name}"] = f"{1e3 * float(np.quantile(x, q)):.3f}"
     row["n_triggers"] = len(r["solve_times_s"])
     row["max_solve_ms"] = repr(1e3 * max(r["solve_times_s"], default=0.0))
     for k in CSV_SKIP[:-1]:  # the timing lists, for a table from a (partial) CSV

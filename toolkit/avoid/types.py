@@ -7,6 +7,7 @@ modules of :mod:`toolkit.avoid` read them from there.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -252,6 +253,27 @@ class AvoidanceSettings:
         observed obstacle's position and velocity (1; 1 and 1: the last position and the
         backward difference).
     tracker_forget_s : an obstacle not observed for this long is dropped (s).
+
+    Real time:
+
+    decision_budget_s : wall-clock budget of one :meth:`~toolkit.avoid.controller.AvoidanceController.step`'s
+        decisions, from the step's start (s; None, the default: iteration caps only). The
+        options are tried in order, cheap first, until it is spent; IPOPT and OSQP stop at it
+        (an IPOPT iteration callback, OSQP's ``time_limit``), the plan in force stays, and a
+        window NLP cut short is continued from its own iterate at the next sample. With a
+        budget a run depends on the machine's speed and load, so it is no longer bit-
+        reproducible; None keeps runs deterministic (tests, figures, the outside-loop
+        identity). On a robot use about half the sample time (0.1 s for Ts = 0.2 s): the rest
+        of the step (finishing the IPOPT iteration under way, checking its answer, the
+        command) needs the margin.
+    decision_clock : the clock the budget is measured on: ``"wall"`` (:func:`time.perf_counter`,
+        what a robot needs) or ``"cpu"`` (the process's CPU time, :func:`time.process_time`:
+        on a shared, loaded machine the decisions then get the CPU time they would have with a
+        core to themselves, for bench figures of the algorithm; no real-time guarantee).
+    retime_first : with ``auto``, a feasible re-timing is adopted at once, without the window
+        NLP in that step; the NLP then tries from the next sample on (as an improvement,
+        adopted only if it gains ``improve_gain_s`` and passes every check). Cheaper
+        decisions, later arrivals.
     """
 
     cruise_fraction: float = 0.7
@@ -291,6 +313,9 @@ class AvoidanceSettings:
     tracker_alpha: float = 0.8
     tracker_beta: float = 0.5
     tracker_forget_s: float = 1.0
+    decision_budget_s: float | None = None
+    decision_clock: str = "wall"
+    retime_first: bool = False
 
     def __post_init__(self):
         for f in fields(self):
@@ -323,6 +348,11 @@ class AvoidanceSettings:
             raise InputError(f"max_obstacles must be >= 1, got {self.max_obstacles!r}")
         if not self.retry_s > 0:
             raise InputError(f"retry_s must be > 0, got {self.retry_s!r}")
+        if self.decision_clock not in ("wall", "cpu"):
+            raise InputError(f"decision_clock must be 'wall' or 'cpu', got {self.decision_clock!r}")
+        if self.decision_budget_s is not None and not (math.isfinite(self.decision_budget_s)
+                                                       and self.decision_budget_s > 0):
+            raise InputError(f"decision_budget_s must be > 0 (or None), got {self.decision_budget_s!r}")
 
     @classmethod
     def from_keywords(cls, base: "AvoidanceSettings | None" = None, **overrides) -> "AvoidanceSettings":
@@ -365,6 +395,12 @@ class DecisionContext:
 
     ``qp`` is the run's :class:`toolkit.avoid.rescale.RescaleQP` and ``nlp`` its
     :class:`toolkit.avoid.replan.ReplanNLP` (None when the strategy does not use them).
+    ``deadline_s``: the time on ``clock`` (:func:`time.perf_counter` or
+    :func:`time.process_time`) the current step's decisions must end by (inf: no budget);
+    ``continue_next``: a decision was cut by it (decide again at the
+    next sample, the window NLP continuing from its iterate). ``retime_first``: with
+    ``auto``, adopt a feasible re-timing without the window NLP, setting ``improve_next`` (the
+    NLP tries to improve on it from the next sample).
     """
 
     scenario: Scenario
@@ -383,6 +419,11 @@ class DecisionContext:
     nlp_static_margin_m: float = 0.02
     qp: Any = None
     nlp: Any = None
+    deadline_s: float = math.inf
+    continue_next: bool = False
+    clock: Any = time.perf_counter
+    retime_first: bool = False
+    improve_next: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -397,7 +438,8 @@ class AvoidanceRun:
     distance to each obstacle ``(K, M)`` on a fine grid (10 points per sample) along the
     executed arcs; ``executed_path_m``: dense polyline of the executed arcs;
     ``nominal_path_m``: the nominal (smoothed) path; ``plans``: the plans adopted at the
-    events (kind, start time, polyline), for figures.
+    events (kind, start time, polyline), for figures; ``step_time_s`` / ``step_cpu_s``: the
+    wall-clock and CPU time of each controller step (s, one per sample).
     """
 
     profile: Any
@@ -410,4 +452,6 @@ class AvoidanceRun:
     executed_path_m: np.ndarray
     nominal_path_m: np.ndarray
     plans: tuple = ()
+    step_time_s: tuple = ()
+    step_cpu_s: tuple = ()
 
