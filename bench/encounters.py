@@ -57,7 +57,6 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from toolkit import STUDY_STRATEGIES, encounter_table, run_encounters  # noqa: E402
-from toolkit.cli import decision_budget_arg  # noqa: E402
 
 SCENES = tuple(str(ROOT / "data" / n) for n in ("paper_experiment1.json", "sparse_3.json", "cluttered_28.json"))
 
@@ -74,8 +73,8 @@ def main(argv=None):
     ap.add_argument("--noise", type=float, default=0.0, help="observation noise sigma (m)")
     ap.add_argument("--latency", type=int, default=0, help="observation latency (samples)")
     ap.add_argument("--dropout", type=float, default=0.0, help="probability an observation is lost")
-    ap.add_argument("--decision-budget", type=decision_budget_arg, default=0.1,
-                    help="wall-clock decision budget per step (s), or none: iteration caps only (default 0.1)")
+    ap.add_argument("--decision-budget", type=lambda text: None if text.lower() == "none" else float(text), default=0.1,
+                    help="decision budget per step (s, > 0), or none: iteration caps only (default 0.1)")
     ap.add_argument("--decision-clock", choices=("cpu", "wall"), default="cpu",
                     help="the clock the budget is measured on (default cpu)")
     ap.add_argument("--retime-first", action=argparse.BooleanOptionalAction, default=True,

@@ -20,7 +20,13 @@ after 70; the rescaling QP's ADMM caps), deterministic so that runs repeat exact
 that ends without an answer leaves the current plan in force and the next sample continues
 (the window NLP warm-starts from its last iterate, the evasive manoeuvres are deferred to the
 next sample when the window NLP used many iterations, the return from a refuge is spread
-over samples). ``bench/encounters.py`` measures the decision times.
+over samples). With ``decision_budget_s`` (a wall-clock budget per step, or CPU time with
+``decision_clock="cpu"``) a step's decisions also end at the budget: the options are tried
+cheap first until it is spent, IPOPT and OSQP stop at it, the plan in force stays, and a
+window NLP cut short continues from its own iterate at the next sample (anytime); runs then
+depend on the machine's speed and load. The default (None) keeps them deterministic.
+``step_times_s`` and ``step_cpu_s`` hold each step's wall-clock and CPU time;
+``bench/encounters.py`` reports them.
 """
 from __future__ import annotations
 

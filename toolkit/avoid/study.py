@@ -195,10 +195,8 @@ def timing_table(rows, Ts: float = 0.2, out=None) -> None:
     load = [r["load_1min"] for r in rows if isinstance(r.get("load_1min"), (int, float)) and math.isfinite(r["load_1min"])]
     print(f"\nstep times (ms; wall clock, and CPU time per step, process_time; load average (1 min) seen by the "
           f"workers: median {_q(load, 0.5, 1.0, '{:.1f}').strip()}, max {max(load, default=math.nan):.1f})", file=out)
-    hdr = (f"{'strategy':9s} {'':>5s} {'n':>7s} {'med':>7s} {'p99':>7s} {'max':>7s} {'> Ts':>7s} "
-           f"{'cpu med':>7s} {'cpu p99':>7s} {'cpu max':>7s} {'cpu>Ts':>7s}")
-    print(hdr, file=out)
-    print("-" * len(hdr), file=out)
+    _header(f"{'strategy':9s} {'':>5s} {'n':>7s} {'med':>7s} {'p99':>7s} {'max':>7s} {'> Ts':>7s} "
+            f"{'cpu med':>7s} {'cpu p99':>7s} {'cpu max':>7s} {'cpu>Ts':>7s}", out)
     for s in STUDY_STRATEGIES:
         rs = [r for r in rows if r["strategy"] == s]
         if not rs or s == "none":
@@ -208,10 +206,18 @@ def timing_table(rows, Ts: float = 0.2, out=None) -> None:
             c = np.array([t for r in rs for t in r.get(ck) or ()])
             if not len(w):
                 continue
-            over = lambda x: f"{100.0 * np.mean(x > Ts):6.2f}%" if len(x) else "      -"
             print(f"{s:9s} {label:>5s} {len(w):7d} {_q(w, 0.5, 1e3, '{:7.1f}')} {_q(w, 0.99, 1e3, '{:7.1f}')} "
-                  f"{1e3 * w.max():7.1f} {over(w)} {_q(c, 0.5, 1e3, '{:7.1f}')} {_q(c, 0.99, 1e3, '{:7.1f}')} "
-                  f"{1e3 * c.max() if len(c) else math.nan:7.1f} {over(c)}", file=out)
+                  f"{1e3 * w.max():7.1f} {_over(w, Ts)} {_q(c, 0.5, 1e3, '{:7.1f}')} {_q(c, 0.99, 1e3, '{:7.1f}')} "
+                  f"{1e3 * c.max() if len(c) else math.nan:7.1f} {_over(c, Ts)}", file=out)
+
+
+def _over(x, limit) -> str:
+    return f"{100.0 * np.mean(x > limit):6.2f}%" if len(x) else "      -"
+
+
+def _header(hdr: str, out) -> None:
+    print(hdr, file=out)
+    print("-" * len(hdr), file=out)
 
 
 def _pct(x):
@@ -231,10 +237,8 @@ def encounter_table(rows, out=None):
     solved_any = {r["encounter"] for r in rows if r["strategy"] != "none" and r["safety_kept"]}
     print(f"\n{n} encounters ({sum(r['slower'] for r in by['none'])} with every obstacle no faster than the "
           f"robot's top speed)\n", file=out)
-    hdr = (f"{'strategy':9s} {'safe':>8s} {'contact':>8s} {'contact|solvable':>17s} {'loss med':>8s} "
-           f"{'loss p99':>8s} {'trig/run':>8s} {'dec med ms':>10s} {'dec p99 ms':>10s} {'profile ok':>10s}")
-    print(hdr, file=out)
-    print("-" * len(hdr), file=out)
+    _header(f"{'strategy':9s} {'safe':>8s} {'contact':>8s} {'contact|solvable':>17s} {'loss med':>8s} "
+            f"{'loss p99':>8s} {'trig/run':>8s} {'dec med ms':>10s} {'dec p99 ms':>10s} {'profile ok':>10s}", out)
     for s, rs in by.items():
         loss = [r["time_loss_s"] for r in rs if r["goal_reached"]]
         solves = [t for r in rs for t in r["solve_times_s"]]
