@@ -31,13 +31,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from ..geometry import CERT_TOL_M
 from ..kinematics import integrate_arcs
 from ..motion import arcs_from_commands, certify_motion
 from ..scenario import Scenario
 from ..timing import validate_robot
-from .decision import choice_reason, decide, why_not
+from .decision import choice_reason, choose, decide, why_not
 from .estimate import ObstacleTracker
-from .filter import WheelJerkFilter, deadbeat_command, jerk_target, parked, rest_reachable, step_command
+from .filter import WheelJerkFilter, arc_step, deadbeat_command, jerk_target, parked, rest_reachable, step_command
 from .monitor import predict_clearance, robot_radius
 from .nominal import nominal_trajectory
 from .evade import resume_option
@@ -110,6 +111,8 @@ class AvoidanceController:
             self._size_nlp(max(1, int(st.max_obstacles or 1)))
         self.tracker = ObstacleTracker(st.tracker_alpha, st.tracker_beta, st.tracker_forget_s)
         self.jfilter = WheelJerkFilter.for_robot(robot) if st.jerk_limited else None
+        # the prediction of the executed motion steps its own filter (the live one untouched)
+        self._shadow_filter = WheelJerkFilter.for_robot(robot) if st.jerk_limited else None
         nom = nominal[0]
         self.plan: Trajectory = nom
         self.k = 0
@@ -121,6 +124,7 @@ class AvoidanceController:
         self.max_change = 0.0
         self.clipped = 0
         self.guarded = 0  # commands the static guard replaced
+        self.rejected_static = 0  # plans not adopted: their executed motion fails the static certificate
         self.events: list[dict] = []
         self.reasons: list[str] = []
         self.plans: list[dict] = []
@@ -206,10 +210,29 @@ class AvoidanceController:
 
     def _command(self, t: float, pose: np.ndarray) -> tuple[float, float]:
         """The wheel command for ``[t, t + Ts)`` that follows the current plan."""
-        robot, plan = self.robot, self.plan
+        vr, vl, acc, change, was_clipped = self._track(self.plan, t, pose, self.prev, self.acc, self.jfilter)
+        if self.jfilter is None:
+            self.clipped += was_clipped
+        else:
+            self.filtered += change > 1e-9
+            self.max_change = max(self.max_change, change)
+        if self.settings.static_guard:
+            (vr, vl), acc = self._guard(pose, (vr, vl), acc, self._guard_candidates(self.plan, t, pose))
+        if self.jfilter is not None:
+            self.acc = acc
+        return vr, vl
+
+    def _track(self, plan: Trajectory, t: float, pose: np.ndarray, prev, acc, jfilter, refs=None):
+        """The tracking command for ``[t, t + Ts)`` on ``plan`` from ``pose`` with the wheel
+        state ``prev`` (m/s) and ``acc`` (m/s^2; jerk filter), without side effects:
+        ``(vr, vl, acc_next, filter_change, clipped)``. The live loop and the prediction of
+        the executed motion (:meth:`predict_executed`) both use it. ``refs``: the plan's
+        poses at ``t`` and ``t + Ts`` (``plan.sample([t, t + Ts])[:, :3]``) if known."""
+        robot = self.robot
         Ts = robot.sample_time_s
-        ref = plan.sample(t + Ts)[0, :3]
-        ref_now = plan.sample(t)[0, :3]
+        if refs is None:
+            refs = plan.sample([t, t + Ts])[:, :3]
+        ref_now, ref = refs[0], refs[1]
         if (math.isinf(plan.t_end) and t + Ts > plan.t_last
                 and parked(pose, ref, self.settings.park_tol_m, self.settings.park_tol_rad)):
             # holding at a refuge: stay put (a deadbeat pose correction at rest would have to
@@ -219,48 +242,83 @@ class AvoidanceController:
         stopping = (not math.isinf(plan.t_end) and t + Ts >= plan.t_end - 1e-9
                     and math.hypot(plan.x[-1] - pose[0], plan.y[-1] - pose[1]) < self.settings.stop_tol_m)
         docking = not math.isinf(plan.t_end) and t + Ts >= plan.t_end - self.settings.dock_s
-        if self.jfilter is None:
-            vr, vl, was_clipped = step_command(pose, ref, self.prev, robot)
+        if jfilter is None:
+            vr, vl, was_clipped = step_command(pose, ref, prev, robot)
             if stopping and vr + vl < 0:
-                vr, vl, was_clipped = step_command(pose, pose, self.prev, robot)
-            self.clipped += was_clipped
-            candidates = [step_command(pose, p, self.prev, robot)[:2] for p in (ref, pose)]
-            acc = None
-        else:
-            target = jerk_target(pose, ref_now, ref, robot, self.settings.jerk_feedback_gain)
-            if stopping and target[0] + target[1] < 0:
-                target = (0.0, 0.0)
-            docked = self._dock(pose) if docking else None
-            (vr, vl), acc = docked if docked is not None else self.jfilter.step(self.prev, self.acc, target)
-            change = max(abs(vr - target[0]), abs(vl - target[1]))
-            self.filtered += change > 1e-9
-            self.max_change = max(self.max_change, change)
-            candidates = [deadbeat_command(pose, ref, robot), deadbeat_command(ref_now, ref, robot), (0.0, 0.0)]
-        if self.settings.static_guard:
-            (vr, vl), acc = self._guard(pose, (vr, vl), acc, candidates)
-        if self.jfilter is not None:
-            self.acc = acc
-        return vr, vl
+                vr, vl, was_clipped = step_command(pose, pose, prev, robot)
+            return vr, vl, None, 0.0, was_clipped
+        target = jerk_target(pose, ref_now, ref, robot, self.settings.jerk_feedback_gain)
+        if stopping and target[0] + target[1] < 0:
+            target = (0.0, 0.0)
+        docked = self._dock(plan, pose, prev, acc, jfilter) if docking else None
+        (vr, vl), acc = docked if docked is not None else jfilter.step(prev, acc, target)
+        change = max(abs(vr - target[0]), abs(vl - target[1]))
+        return vr, vl, acc, change, False
 
-    def _dock(self, pose):
+    def _guard_candidates(self, plan: Trajectory, t: float, pose: np.ndarray):
+        """Alternative targets for the static guard: the full correction, the plan's own step, rest."""
+        robot = self.robot
+        ref = plan.sample(t + robot.sample_time_s)[0, :3]
+        if self.jfilter is None:
+            return [step_command(pose, p, self.prev, robot)[:2] for p in (ref, pose)]
+        ref_now = plan.sample(t)[0, :3]
+        return [deadbeat_command(pose, ref, robot), deadbeat_command(ref_now, ref, robot), (0.0, 0.0)]
+
+    def _dock(self, plan: Trajectory, pose, prev, acc, jfilter):
         """The jerk-limited stop at the goal itself (ruckig's position interface per wheel),
         once the goal is ahead and about a braking distance away (so that it stops there,
         neither short nor past it); straight braking within ``stop_tol_m`` of a goal that is
         no longer ahead; None otherwise (farther off, the deadbeat correction, which may
         back up: the stop must end within 1 cm)."""
-        plan, st = self.plan, self.settings
+        st = self.settings
         goal = (plan.x[-1], plan.y[-1])
         dist = np.array(wheel_distances_to(pose, goal, self.robot.wheel_base_m))
         if np.any(dist <= 0.0):
             if math.hypot(goal[0] - pose[0], goal[1] - pose[1]) < st.stop_tol_m:
                 # at (or just past, or beside) the goal: brake straight, never turn or back up
-                return self.jfilter.step(self.prev, self.acc, (0.0, 0.0))
+                return jfilter.step(prev, acc, (0.0, 0.0))
             return None
-        brake = self.jfilter.braking_distances(self.prev, self.acc)
-        step_m = max(abs(self.prev[0]), abs(self.prev[1])) * self.robot.sample_time_s
+        brake = jfilter.braking_distances(prev, acc)
+        step_m = max(abs(prev[0]), abs(prev[1])) * self.robot.sample_time_s
         if float(np.max(dist)) > st.dock_reach * float(np.max(np.abs(brake))) + step_m:
             return None
-        return self.jfilter.dock(self.prev, self.acc, dist)
+        return jfilter.dock(prev, acc, dist)
+
+    def predict_executed(self, plan: Trajectory, t1: float, pose1, prev, acc):
+        """The motion the controller will execute on ``plan`` from ``t1`` (pose ``pose1``,
+        last wheel command ``prev`` m/s, filter acceleration ``acc`` m/s^2) if no new
+        decision comes: the tracker (and jerk filter, a separate generator so the live one is
+        untouched) stepped on the plan and its commands integrated as exact arcs, for
+        ``predict_s`` or until the plan has arrived and the robot is at rest.
+        Returns :class:`toolkit.motion.Arcs`."""
+        robot, st = self.robot, self.settings
+        Ts, D = robot.sample_time_s, robot.wheel_base_m
+        jf = self._shadow_filter
+        pose = np.asarray(pose1, dtype=float).copy()
+        prev = tuple(prev)
+        acc = None if acc is None else tuple(acc)
+        n_max = max(1, int(math.ceil(st.predict_s / Ts)))
+        t_rest = plan.t_end if not math.isinf(plan.t_end) else plan.t_last
+        refs = plan.sample(t1 + Ts * np.arange(n_max + 1))[:, :3]
+        vrs, vls = [], []
+        for k in range(n_max):
+            t = t1 + k * Ts
+            vr, vl, acc, _, _ = self._track(plan, t, pose, prev, acc, jf, refs[k:k + 2])
+            vrs.append(vr)
+            vls.append(vl)
+            pose = arc_step(pose, vr, vl, Ts, D)
+            prev = (vr, vl)
+            if t + Ts > t_rest + 1e-9 and abs(vr) + abs(vl) < 1e-9:
+                break
+        return arcs_from_commands(np.asarray(pose1, dtype=float), vrs, vls, Ts, D)
+
+    def executed_gap(self, plan: Trajectory, t1: float, pose1, prev, acc) -> float:
+        """Least static clearance and bounds margin (m) of :meth:`predict_executed`'s motion
+        (negative: it would enter a static obstacle's clearance or leave the bounds; NaN
+        counts as -inf)."""
+        cert = certify_motion(self.predict_executed(plan, t1, pose1, prev, acc), self.scenario, check_goal=False)
+        gap = min(cert.min_clearance_m, cert.bounds_margin_m)
+        return gap if math.isfinite(gap) or gap == math.inf else -math.inf
 
     def _static_gap(self, pose, vr: float, vl: float) -> float:
         """Least static clearance and bounds margin (m) of the arc the command drives."""
@@ -337,6 +395,8 @@ class AvoidanceController:
         history = np.array(self.poses[-st.history_samples:])[:, :2]
         chosen, options = decide(self.strategy, self.plan, obs, t1, self._state(nxt, wheels, history=history), ctx,
                                  current_min_m=float(d_pred[i_min]))
+        while chosen is not None and not self._executed_ok(chosen, t1, nxt, wheels):
+            chosen = choose(options, float(d_pred[i_min]), ctx)
         solve = time.perf_counter() - t_dec
         self.decision_times_s.append(solve)
         ev = {"t_s": round(t, 6), "obstacle": i_min, "predicted_min_distance_m": round(float(d_pred[i_min]), 6),
@@ -384,6 +444,22 @@ class AvoidanceController:
                                   min(st.retry_s * 2 ** max(self._fails - 2, 0), st.retry_backoff_max * st.retry_s))
         self.events.append(ev)
 
+    def _executed_ok(self, opt: Option, t1: float, nxt, wheels) -> bool:
+        """The option's plan, as the controller would execute it from ``t1``, keeps the
+        static clearance and the bounds (:meth:`executed_gap`); if not, the option is marked
+        infeasible and unusable, with the reason (True when the check is off)."""
+        if not self.settings.certify_executed or opt.plan is None:
+            return True
+        gap = self.executed_gap(opt.plan, t1, nxt, wheels, self.acc)
+        if gap >= -CERT_TOL_M:
+            return True
+        opt.feasible = opt.usable = False
+        opt.reason = (f"{opt.reason}; " if opt.reason else "") + (
+            f"its executed motion (tracking and jerk filter) would enter a static clearance or leave the "
+            f"bounds by {-gap:.4f} m")
+        self.rejected_static += 1
+        return False
+
     def _resume(self, t, obs, nxt, wheels, d_pred, t_pred, i_min) -> None:
         """Holding at (or heading for) a refuge: return to the path once that keeps N."""
         Ts = self.robot.sample_time_s
@@ -393,9 +469,10 @@ class AvoidanceController:
         t_dec = time.perf_counter()
         retrace = np.array(self.poses[stash[2]:] + [nxt])
         opt = resume_option(stash[0], stash[1], obs, t1, self._state(nxt, wheels, retrace=retrace), self.ctx)
+        ok = opt.feasible and self._executed_ok(opt, t1, nxt, wheels)
         solve = time.perf_counter() - t_dec
         self.decision_times_s.append(solve)
-        if opt.feasible:
+        if ok:
             self.plan = opt.plan
             self._stash = None
             self.events.append(replan_event(
@@ -413,9 +490,10 @@ class AvoidanceController:
         self._improve_fails += 1
         t_dec = time.perf_counter()
         opt = replan_option(self.plan, obs, t1, self._state(nxt, wheels), self.ctx)
+        ok = opt.feasible and opt.time_loss_s < -st.improve_gain_s and self._executed_ok(opt, t1, nxt, wheels)
         solve = time.perf_counter() - t_dec
         self.decision_times_s.append(solve)
-        if opt.feasible and opt.time_loss_s < -st.improve_gain_s:
+        if ok:
             self._improve_fails = 0
             late = self.plan.t_end - self.nominal[0].t_end
             self.plan = opt.plan

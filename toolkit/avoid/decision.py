@@ -10,7 +10,7 @@ from .replan import replan_option
 from .rescale import rescale_options
 from .types import ACTIONS, DecisionContext, Observation, Option, RobotState, Trajectory
 
-__all__ = ["decide", "loss_key", "why_not", "choice_reason"]
+__all__ = ["decide", "choose", "loss_key", "why_not", "choice_reason"]
 
 
 def decide(strategy: str, plan: Trajectory, obs: Observation, t_start: float, state: RobotState,
@@ -49,15 +49,21 @@ def decide(strategy: str, plan: Trajectory, obs: Observation, t_start: float, st
                     options.extend(evade_options(plan, obs, t_start, state, ctx))
                 else:  # keep the decision within the sample time: evade at the next one
                     ctx.pending_evade = True
+    return choose(options, current_min_m, ctx), options
+
+
+def choose(options: list[Option], current_min_m: float, ctx: DecisionContext) -> Option | None:
+    """The option :func:`decide` takes among ``options`` (see there); None: keep the plan.
+    Called again at adoption when the chosen option's executed motion fails its certificate."""
     feasible = [o for o in options if o.feasible]
     if feasible:
-        return min(feasible, key=lambda o: (loss_key(o), ACTIONS.index(o.action))), options
+        return min(feasible, key=lambda o: (loss_key(o), ACTIONS.index(o.action)))
     usable = [o for o in options if o.usable and o.plan is not None]
     if usable:
         best = max(usable, key=lambda o: o.predicted_min_distance_m)
         if best.predicted_min_distance_m > current_min_m + ctx.best_effort_gain_m:
-            return best, options
-    return None, options
+            return best
+    return None
 
 
 def loss_key(o: Option) -> float:

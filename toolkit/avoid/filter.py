@@ -9,10 +9,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError, SolveError
-from ..kinematics import body_to_wheel_speeds, track_arcs
 from ..scenario import Robot
 
-__all__ = ["WheelJerkFilter", "deadbeat_command", "step_command", "rest_reachable", "jerk_target", "parked"]
+__all__ = ["WheelJerkFilter", "deadbeat_command", "arc_step", "step_command", "rest_reachable", "jerk_target", "parked"]
 
 
 def _positive(value, name: str) -> float:
@@ -212,13 +211,43 @@ class WheelJerkFilter:
 
 def deadbeat_command(pose: np.ndarray, ref: np.ndarray, robot: Robot) -> tuple[float, float]:
     """Constant wheel speeds ``(V_R, V_L)`` (m/s) that take ``pose`` to the reference pose in
-    one sample on one arc (deadbeat), unclipped."""
-    ref = np.array(ref, dtype=float)
+    one sample on one arc (deadbeat), unclipped: one step of
+    :func:`toolkit.kinematics.track_arcs` (``beta = 0.5``) in scalar arithmetic (it runs
+    every sample and in every prediction of the executed motion)."""
+    x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
     # heading reference continuous with the actual heading
-    ref[2] = pose[2] + (ref[2] - pose[2] + math.pi) % (2 * math.pi) - math.pi
-    v, w, _ = track_arcs(np.array([pose, ref]), robot.sample_time_s, beta=0.5)
-    vr, vl = body_to_wheel_speeds(v[0], w[0], robot.wheel_base_m)
-    return float(vr), float(vl)
+    th_ref = th + (float(ref[2]) - th + math.pi) % (2 * math.pi) - math.pi
+    cx, cy = float(ref[0]) - x, float(ref[1]) - y
+    d_head = th_ref - th
+    chord = math.hypot(cx, cy)
+    if chord > 1e-12 * max(1.0, abs(x), abs(y), abs(float(ref[0])), abs(float(ref[1]))):
+        d_pos = 2.0 * ((math.atan2(cy, cx) - th + math.pi) % (2.0 * math.pi) - math.pi)
+        # a chord pointing backwards means the reference reverses: keep the heading arc
+        dth = 0.5 * d_head + 0.5 * d_pos if abs(d_pos - d_head) < math.pi else d_head
+    else:
+        dth = d_head
+    mid = th + 0.5 * dth
+    a = 0.5 * dth
+    sinc = 1.0 - a * a / 6.0 if abs(a) < 1e-4 else math.sin(a) / a
+    Ts = robot.sample_time_s
+    v = (cx * math.cos(mid) + cy * math.sin(mid)) / sinc / Ts
+    w = dth / Ts
+    half = 0.5 * robot.wheel_base_m * w
+    return v + half, v - half
+
+
+def arc_step(pose, vr: float, vl: float, dt_s: float, wheel_base_m: float) -> np.ndarray:
+    """The pose ``dt_s`` later on the exact arc of constant wheel speeds ``vr``, ``vl`` (m/s):
+    :func:`toolkit.kinematics.integrate_arcs` for one step in scalar arithmetic (equal to
+    rounding), for the prediction of the executed motion."""
+    v = 0.5 * (vr + vl)
+    dth = (vr - vl) / wheel_base_m * dt_s
+    a = 0.5 * dth
+    sinc = 1.0 - a * a / 6.0 if abs(a) < 1e-4 else math.sin(a) / a
+    mid = float(pose[2]) + a
+    chord = v * dt_s * sinc
+    return np.array([float(pose[0]) + chord * math.cos(mid), float(pose[1]) + chord * math.sin(mid),
+                     float(pose[2]) + dth])
 
 
 def step_command(pose: np.ndarray, ref: np.ndarray, prev: tuple[float, float], robot: Robot):

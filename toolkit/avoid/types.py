@@ -252,6 +252,16 @@ class AvoidanceSettings:
         observed obstacle's position and velocity (1; 1 and 1: the last position and the
         backward difference).
     tracker_forget_s : an obstacle not observed for this long is dropped (s).
+
+    Executed-motion certificate:
+
+    certify_executed : before a plan is adopted (a decision's option, an improvement, the
+        return from a refuge) the motion the controller will execute on it (its tracker and
+        jerk filter stepped on the plan, integrated as exact arcs) is certified against the
+        static obstacles and the bounds; a plan whose executed motion would enter them is
+        not adopted (the next option is taken).
+    predict_s : that prediction covers at most this long, or until the plan has arrived and
+        the robot is at rest (s).
     """
 
     cruise_fraction: float = 0.7
@@ -291,6 +301,8 @@ class AvoidanceSettings:
     tracker_alpha: float = 0.8
     tracker_beta: float = 0.5
     tracker_forget_s: float = 1.0
+    certify_executed: bool = True
+    predict_s: float = 12.0
 
     def __post_init__(self):
         for f in fields(self):
