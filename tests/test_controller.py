@@ -295,3 +295,42 @@ def test_study_rows_identical_whatever_the_executor(tmp_path):
         [{k: v for k, v in r.items() if k not in timing} for r in b]
     back = rows_from_csv(tmp_path / "a.csv")
     assert [r["min_distance_m"] for r in back] == [r["min_distance_m"] for r in a]
+
+
+def test_avoiding_in_a_polygon_room_keeps_every_polygons_clearance():
+    """Issue 13 item 3 (avoidance): a moving obstacle crosses the exact shortest path through
+    polygonal furniture; the executed ``auto`` run (dense points on the test's own arcs) stays
+    outside every polygon's and circle's clearance, by shapely, and the JSON says so."""
+    shapely = pytest.importorskip("shapely")
+    from shapely.geometry import Point, Polygon
+
+    sc = load_scenario(DATA / "polygon_room.json")
+    # the exact optimum with 5 cm more clearance: room for the nominal profile's smoothing
+    path = exact_shortest_path(sc.with_changes(clearance_m=sc.clearance_m + 0.05)).path_m
+    base = run_avoidance(sc, path, strategy="none").profile
+    i = len(base.t_s) // 2  # the robot's pose halfway: the obstacle crosses there at that time
+    th = base.theta_rad[i]
+    side = np.array([-math.sin(th), math.cos(th)])
+    meet = np.array([base.x_m[i], base.y_m[i]])
+    t_meet, speed = float(base.t_s[i]), 0.3
+    start = meet + side * speed * t_meet
+    ob = MovingObstacle(radius_m=0.15, center_m=(float(start[0]), float(start[1])), speed_mps=speed,
+                        heading_rad=float(math.atan2(-side[1], -side[0])))
+    run = run_avoidance(sc.with_changes(moving_obstacles=(ob,)), path, strategy="auto")
+    s, p = run.summary, run.profile
+    assert any(e["action"] != "none" for e in s["events"])  # it did avoid
+    Ts, D = sc.robot.sample_time_s, sc.robot.wheel_base_m
+    polys = [Polygon(pg) for pg in (np.asarray(q["vertices"]) for q in
+                                    __import__("json").loads((DATA / "polygon_room.json").read_text())["polygons"])]
+    worst = math.inf
+    for k in range(len(p.x_m) - 1):
+        for q in arc_points((p.x_m[k], p.y_m[k], p.theta_rad[k]), p.v_right_mps[k], p.v_left_mps[k], Ts, D, 12):
+            pt = Point(q[0], q[1])
+            worst = min(worst, min(pg.exterior.distance(pt) * (-1.0 if pg.contains(pt) else 1.0) for pg in polys)
+                        - sc.clearance_m)
+            for o in sc.obstacles:
+                worst = min(worst, math.hypot(q[0] - o.center_m[0], q[1] - o.center_m[1]) - o.radius_m - sc.clearance_m)
+    assert worst >= -1e-6
+    assert s["static_clearance_kept"] is True and s["min_static_clearance_m"] <= worst + 1e-4
+    assert s["safety_kept"] is True
+    assert math.hypot(p.x_m[-1] - sc.goal_m[0], p.y_m[-1] - sc.goal_m[1]) <= 0.01

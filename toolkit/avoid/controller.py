@@ -115,6 +115,9 @@ class AvoidanceController:
         self._shadow_filter = WheelJerkFilter.for_robot(robot) if st.jerk_limited else None
         nom = nominal[0]
         self.plan: Trajectory = nom
+        # the stop aims at the path's end, not at a re-optimised plan's (which may end up to
+        # a centimetre off it, and the offsets of successive plans add up)
+        self.goal_xy = np.array([nom.x[-1], nom.y[-1]])
         self.k = 0
         self.poses: list[np.ndarray] = []
         self.prev = (0.0, 0.0)
@@ -159,7 +162,7 @@ class AvoidanceController:
         if t_s < plan.t_end - 1e-9:
             return False
         pose = np.asarray(pose, dtype=float)
-        to_goal = np.array([plan.x[-1], plan.y[-1]]) - pose[:2]
+        to_goal = self.goal_xy - pose[:2]
         gap = float(np.hypot(*to_goal))
         # overshot (the goal behind the robot), but close: the robot does not back up
         behind = float(to_goal @ [math.cos(pose[2]), math.sin(pose[2])]) <= 0.0 and gap < self.settings.stop_tol_m
@@ -240,7 +243,7 @@ class AvoidanceController:
             ref = ref_now = pose.copy()
         # arrived (a plan that ends at the goal) and within stop_tol_m: stop, never back up
         stopping = (not math.isinf(plan.t_end) and t + Ts >= plan.t_end - 1e-9
-                    and math.hypot(plan.x[-1] - pose[0], plan.y[-1] - pose[1]) < self.settings.stop_tol_m)
+                    and math.hypot(self.goal_xy[0] - pose[0], self.goal_xy[1] - pose[1]) < self.settings.stop_tol_m)
         docking = not math.isinf(plan.t_end) and t + Ts >= plan.t_end - self.settings.dock_s
         if jfilter is None:
             vr, vl, was_clipped = step_command(pose, ref, prev, robot)
@@ -271,7 +274,7 @@ class AvoidanceController:
         no longer ahead; None otherwise (farther off, the deadbeat correction, which may
         back up: the stop must end within 1 cm)."""
         st = self.settings
-        goal = (plan.x[-1], plan.y[-1])
+        goal = self.goal_xy
         dist = np.array(wheel_distances_to(pose, goal, self.robot.wheel_base_m))
         if np.any(dist <= 0.0):
             if math.hypot(goal[0] - pose[0], goal[1] - pose[1]) < st.stop_tol_m:
@@ -282,7 +285,12 @@ class AvoidanceController:
         step_m = max(abs(prev[0]), abs(prev[1])) * self.robot.sample_time_s
         if float(np.max(dist)) > st.dock_reach * float(np.max(np.abs(brake))) + step_m:
             return None
-        return jfilter.dock(prev, acc, dist)
+        docked = jfilter.dock(prev, acc, dist)
+        if docked is None and np.all(dist <= np.abs(brake)):
+            # too fast to stop at the goal without reversing (the time-optimal stop rides the
+            # braking limit): brake along the current arc, overshooting by millimetres
+            return jfilter.step(prev, acc, (0.0, 0.0))
+        return docked
 
     def predict_executed(self, plan: Trajectory, t1: float, pose1, prev, acc):
         """The motion the controller will execute on ``plan`` from ``t1`` (pose ``pose1``,

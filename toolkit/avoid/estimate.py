@@ -4,10 +4,15 @@ An observation is a dict ``{"id", "t_s", "x_m", "y_m", "radius_m"}``: a measured
 time it was taken (``t_s`` may lag the controller's time: the estimate is predicted to the
 controller's time at constant velocity). A new id starts a track at the measured position;
 its second observation sets the velocity by the backward difference; later ones correct the
-constant-velocity prediction by ``alpha`` (position) and ``beta / dt`` (velocity) times the
-residual. Missed samples need no special case (``dt`` is the time since the last
-measurement); a track not observed for ``forget_s`` is dropped. With exact constant-velocity
-observations the residual is zero and the estimate is exact from the second sample on.
+constant-velocity prediction by ``alpha_m`` (position) and ``beta_m / dt`` (velocity) times
+the residual. The gains fade as a track ages, ``alpha_m = max(alpha, 2 (2m - 1) / (m (m + 1)))``
+and ``beta_m = max(beta, 6 / (m (m + 1)))`` for the ``m``-th measurement: the gains of the
+least-squares straight-line fit through all ``m`` measurements (a growing-memory filter:
+noise averages out over the track's age instead of a fixed few samples), floored at
+``alpha``, ``beta`` so that it still follows an obstacle that turns. Missed samples need no
+special case (``dt`` is the time since the last measurement); a track not observed for
+``forget_s`` is dropped. With exact constant-velocity observations the residual is zero and
+the estimate is exact from the second sample on, whatever the gains.
 """
 from __future__ import annotations
 
@@ -64,10 +69,13 @@ class ObstacleTracker:
             tr.v = (xy - tr.xy) / dt
             tr.xy = xy
         else:
+            m = tr.n + 1
+            alpha = max(self.alpha, 2.0 * (2 * m - 1) / (m * (m + 1)))
+            beta = max(self.beta, 6.0 / (m * (m + 1)))
             pred = tr.xy + tr.v * dt
             res = xy - pred
-            tr.xy = pred + self.alpha * res
-            tr.v = tr.v + (self.beta / dt) * res
+            tr.xy = pred + alpha * res
+            tr.v = tr.v + (beta / dt) * res
         tr.t_s, tr.radius_m, tr.n = t, r, tr.n + 1
 
     def update(self, t_s: float, observations) -> Observation:

@@ -14,6 +14,10 @@ from ..scenario import Robot
 __all__ = ["WheelJerkFilter", "deadbeat_command", "arc_step", "step_command", "rest_reachable", "jerk_target", "parked"]
 
 
+#: the goal stop is planned within this fraction below the acceleration and jerk limits first (1)
+DOCK_HEADROOM = 0.15
+
+
 def _positive(value, name: str) -> float:
     v = float(value)
     if not (math.isfinite(v) and v > 0):
@@ -91,16 +95,22 @@ class WheelJerkFilter:
         object.__setattr__(self, "_input", inp)
         object.__setattr__(self, "_output", OutputParameter(2))
         object.__setattr__(self, "_accepted", (Result.Working, Result.Finished))
-        # the stop at the goal: the position interface, to rest after given wheel distances
-        dock = InputParameter(2)
-        dock.synchronization = Synchronization.Phase  # constant wheel-speed ratio (one arc) where it can
-        dock.max_velocity = [v_lim] * 2
-        dock.max_acceleration = [a_lim] * 2
-        dock.max_jerk = [j_lim] * 2
-        dock.target_velocity = [0.0] * 2
-        dock.target_acceleration = [0.0] * 2
+        # the stop at the goal: the position interface, to rest after given wheel distances,
+        # planned within DOCK_HEADROOM of the acceleration and jerk limits and, if that cannot
+        # stop in the distance, within the full limits (a stop planned at the limits rides the
+        # braking boundary and the next sample's replan, on a slightly moved arc, falls off it)
+        docks = []
+        for f in (1.0 - DOCK_HEADROOM, 1.0):
+            dock = InputParameter(2)
+            dock.synchronization = Synchronization.Phase  # constant wheel-speed ratio (one arc) where it can
+            dock.max_velocity = [v_lim] * 2
+            dock.max_acceleration = [a_lim * f] * 2
+            dock.max_jerk = [j_lim * f] * 2
+            dock.target_velocity = [0.0] * 2
+            dock.target_acceleration = [0.0] * 2
+            docks.append(dock)
         object.__setattr__(self, "_dock_generator", Ruckig(2, self.dt))
-        object.__setattr__(self, "_dock_input", dock)
+        object.__setattr__(self, "_dock_inputs", tuple(docks))
         object.__setattr__(self, "_dock_output", OutputParameter(2))
 
     @classmethod
@@ -188,25 +198,27 @@ class WheelJerkFilter:
         if not (np.all(np.isfinite(d)) and self.admissible(v, a)) or np.any(d * np.where(v != 0, np.sign(v), 1.0) < 0):
             return None
         _, a_lim, _ = self.limits
-        inp, out = self._dock_input, self._dock_output
-        inp.current_position = [0.0, 0.0]
-        inp.current_velocity = v.tolist()
-        inp.current_acceleration = np.clip(a, -a_lim, a_lim).tolist()
-        inp.target_position = d.tolist()
-        try:
-            res = self._dock_generator.update(inp, out)
-        except Exception:  # an input ruckig refuses: no docking, the caller stops otherwise
-            return None
-        if res not in self._accepted:
-            return None
-        # a wheel that would reverse on the way (sampled finely; the profile has few phases)
-        traj = out.trajectory
-        ts = np.linspace(0.0, traj.duration, 64)
-        vs = np.array([traj.at_time(float(t))[1] for t in ts])
+        out = self._dock_output
         sgn = np.sign(d)
-        if np.any(vs * sgn[None, :] < -1e-9):
-            return None
-        return tuple(float(x) for x in out.new_velocity), tuple(float(x) for x in out.new_acceleration)
+        for inp in self._dock_inputs:
+            inp.current_position = [0.0, 0.0]
+            inp.current_velocity = v.tolist()
+            inp.current_acceleration = np.clip(a, -a_lim, a_lim).tolist()
+            inp.target_position = d.tolist()
+            try:
+                res = self._dock_generator.update(inp, out)
+            except Exception:  # an input ruckig refuses: no docking, the caller stops otherwise
+                continue
+            if res not in self._accepted:
+                continue
+            # a wheel that would reverse on the way (sampled finely; the profile has few phases)
+            traj = out.trajectory
+            ts = np.linspace(0.0, traj.duration, 64)
+            vs = np.array([traj.at_time(float(t))[1] for t in ts])
+            if np.any(vs * sgn[None, :] < -1e-9):
+                continue
+            return tuple(float(x) for x in out.new_velocity), tuple(float(x) for x in out.new_acceleration)
+        return None
 
 
 def deadbeat_command(pose: np.ndarray, ref: np.ndarray, robot: Robot) -> tuple[float, float]:

@@ -248,9 +248,12 @@ class AvoidanceSettings:
 
     max_obstacles : the window NLP is built for this many moving obstacles up front (None:
         one, rebuilt from the per-process cache when more are observed) (1).
-    tracker_alpha, tracker_beta : gains of the alpha-beta filter that estimates each
-        observed obstacle's position and velocity (1; 1 and 1: the last position and the
-        backward difference).
+    tracker_alpha, tracker_beta : the floors of the gains of the alpha-beta filter that
+        estimates each observed obstacle's position and velocity (1; the gains start as a
+        least-squares line fit's and fade to these, :mod:`toolkit.avoid.estimate`; 1 and 1:
+        the last position and the backward difference). Lower: less noise in the
+        prediction (at sigma = 0.02 m, 0.3 and 0.05 give a 3-s prediction error of about
+        4 cm after 3 s of track, 0.8 and 0.5 about 24 cm), slower to follow a turn.
     tracker_forget_s : an obstacle not observed for this long is dropped (s).
 
     Executed-motion certificate:
@@ -298,8 +301,8 @@ class AvoidanceSettings:
     nlp_static_margin_m: float = 0.02
     static_guard: bool = False
     max_obstacles: int | None = None
-    tracker_alpha: float = 0.8
-    tracker_beta: float = 0.5
+    tracker_alpha: float = 0.3
+    tracker_beta: float = 0.05
     tracker_forget_s: float = 1.0
     certify_executed: bool = True
     predict_s: float = 12.0
