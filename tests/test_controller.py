@@ -334,3 +334,57 @@ def test_avoiding_in_a_polygon_room_keeps_every_polygons_clearance():
     assert s["static_clearance_kept"] is True and s["min_static_clearance_m"] <= worst + 1e-4
     assert s["safety_kept"] is True
     assert math.hypot(p.x_m[-1] - sc.goal_m[0], p.y_m[-1] - sc.goal_m[1]) <= 0.01
+
+
+def test_predicted_executed_motion_is_the_executed_motion(exp2):
+    """The prediction a plan is certified on (tracker + jerk filter stepped on the plan) is
+    what the controller then drives, by the test's own exact-arc loop (no obstacles: no decision
+    changes the plan)."""
+    sc, path = exp2
+    sc = sc.with_changes(moving_obstacles=())
+    ctrl = AvoidanceController(sc, path, strategy="auto")
+    Ts, D = sc.robot.sample_time_s, sc.robot.wheel_base_m
+    pose = ctrl.start_pose
+    poses = []
+    pred = None
+    for k in range(70):
+        cmd = ctrl.step(k * Ts, pose, [])
+        pose = arc_step(pose, cmd.v_right_mps, cmd.v_left_mps, Ts, D)
+        if k == 20:  # after the command for [t_20, t_21): predict from t_21 on
+            pred = ctrl.predict_executed(ctrl.plan, (k + 1) * Ts, pose, (cmd.v_right_mps, cmd.v_left_mps), ctrl.acc)
+        if k > 20:
+            poses.append(pose)
+    got = np.array(poses)
+    assert np.max(np.abs(pred.poses[1:len(got) + 1, :2] - got[:, :2])) < 1e-9
+
+
+def executed_circle_clearance(sc, p, n=40):
+    """The test's own check: least clearance of dense points on the executed arcs to the
+    inflated circles (m)."""
+    Ts, D = sc.robot.sample_time_s, sc.robot.wheel_base_m
+    c = np.array([o.center_m for o in sc.obstacles])
+    r = np.array([o.radius_m for o in sc.obstacles]) + sc.clearance_m
+    worst = math.inf
+    for i in range(len(p.x_m) - 1):
+        pts = arc_points((p.x_m[i], p.y_m[i], p.theta_rad[i]), p.v_right_mps[i], p.v_left_mps[i], Ts, D, n)
+        worst = min(worst, float(np.min(np.hypot(pts[:, None, 0] - c[None, :, 0], pts[:, None, 1] - c[None, :, 1]) - r)))
+    return worst
+
+
+def test_plan_whose_executed_motion_cuts_a_static_clearance_is_not_adopted():
+    """Encounter 6 of the seed-0 study: without the executed-motion certificate the tracking of
+    the adopted re-optimised plan cuts into a static obstacle's clearance; with it (the
+    default) that plan is not adopted and the executed run keeps every clearance."""
+    from toolkit.avoid.study import make_encounter, scene
+
+    scenes = tuple(str(DATA / n) for n in ("paper_experiment1.json", "sparse_3.json", "cluttered_28.json"))
+    name, obstacles = make_encounter(scenes, 6, 0)
+    sc, nominal = scene(name)
+    sc = sc.with_changes(moving_obstacles=obstacles)
+    off = run_avoidance(sc, nominal=nominal, strategy="auto", certify_executed=False)
+    assert executed_circle_clearance(sc, off.profile) < 0.0
+    assert off.summary["static_clearance_kept"] is False
+    on = run_avoidance(sc, nominal=nominal, strategy="auto")
+    assert on.summary["executed_plans_rejected"] >= 1
+    assert executed_circle_clearance(sc, on.profile) >= -1e-9
+    assert on.summary["static_clearance_kept"] is True and on.summary["safety_kept"] is True

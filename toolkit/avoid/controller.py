@@ -235,6 +235,12 @@ class AvoidanceController:
         Ts = robot.sample_time_s
         if refs is None:
             refs = plan.sample([t, t + Ts])[:, :3]
+        if not math.isinf(plan.t_end) and (plan.x[-1] != self.goal_xy[0] or plan.y[-1] != self.goal_xy[1]):
+            # a re-optimised plan may end beside the path's end: over its last dock_s the
+            # reference is shifted onto the path's end, linearly in time
+            w = np.clip((np.array([t, t + Ts]) - (plan.t_end - self.settings.dock_s)) / self.settings.dock_s, 0.0, 1.0)
+            refs = np.array(refs, dtype=float)
+            refs[:, :2] += w[:, None] * (self.goal_xy - (plan.x[-1], plan.y[-1]))[None, :]
         ref_now, ref = refs[0], refs[1]
         if (math.isinf(plan.t_end) and t + Ts > plan.t_last
                 and parked(pose, ref, self.settings.park_tol_m, self.settings.park_tol_rad)):

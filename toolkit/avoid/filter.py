@@ -195,7 +195,7 @@ class WheelJerkFilter:
         v = np.asarray(v, dtype=float).reshape(2)
         a = np.asarray(a, dtype=float).reshape(2)
         d = np.asarray(distances_m, dtype=float).reshape(2)
-        if not (np.all(np.isfinite(d)) and self.admissible(v, a)) or np.any(d * np.where(v != 0, np.sign(v), 1.0) < 0):
+        if not (np.all(np.isfinite(d)) and self.admissible(v, a)) or np.any(d * np.where(np.abs(v) > 1e-9, np.sign(v), 1.0) < 0):
             return None
         _, a_lim, _ = self.limits
         out = self._dock_output

@@ -276,6 +276,8 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", no
                             "max": float(np.max(ctrl.decision_times_s)) if ctrl.decision_times_s else 0.0,
                             "n": len(ctrl.decision_times_s)},
         "static_guard_commands": int(ctrl.guarded),
+        "executed_plans_rejected": int(ctrl.rejected_static),
+        "goal_reversal_mps": round(max(0.0, -float(np.min(v_a[t_rows >= t_rows[-1] - 2.0 - 1e-9]))), 9),
         "duration_s": round(duration, 6),
         "nominal_duration_s": round(nominal_duration, 6),
         "time_loss_s": round(duration - nominal_duration, 6),

@@ -164,6 +164,7 @@ def run_encounter(task: EncounterTask) -> list[dict]:
             "filtered_commands": s.get("filtered_commands", 0),
             "min_static_clearance_m": s["min_static_clearance_m"], "static_clearance_kept": s["static_clearance_kept"],
             "final_position_error_m": s["final_position_error_m"], "guarded_commands": s["static_guard_commands"],
+            "goal_reversal_mps": s["goal_reversal_mps"], "executed_plans_rejected": s["executed_plans_rejected"],
             "decision_times_s": list(run_decisions(s)),
             "actions": "+".join(f"{a}{n}" for a, n in s["actions"].items() if n),
             "solve_times_s": solves, "rescale_times_s": rescale_t, "replan_times_s": replan_t, "nlp_times_s": nlp_t,
@@ -221,6 +222,13 @@ def encounter_table(rows, out=None):
           + ", ".join(f"{s} {_pct([r['final_position_error_m'] <= 0.01 for r in rs]).strip()} (max "
                       f"{1e3 * max(r['final_position_error_m'] for r in rs):.1f} mm)" for s, rs in by.items() if rs),
           file=out)
+    print("clean stop (within 1 cm, no backing up over the last 2 s): "
+          + ", ".join(f"{s} {_pct([r['final_position_error_m'] <= 0.01 and r.get('goal_reversal_mps', 0.0) == 0.0 for r in rs]).strip()} "
+                      f"(worst backing {max(r.get('goal_reversal_mps', 0.0) for r in rs):.4f} m/s)"
+                      for s, rs in by.items() if rs), file=out)
+    rej = [r.get("executed_plans_rejected", 0) for r in rows if r["strategy"] != "none"]
+    print(f"plans not adopted because their predicted executed motion entered a static clearance: {sum(rej)} "
+          f"(in {sum(1 for x in rej if x)} runs)", file=out)
     steps = [t for r in rows if r["strategy"] != "none" for t in r["decision_times_s"]]
     if steps:
         print(f"controller decisions (every solve in a step: triggers, resumes, improvements): {len(steps)}, "
