@@ -39,7 +39,6 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from toolkit import STUDY_STRATEGIES, encounter_table, run_encounters  # noqa: E402
-from toolkit.avoid.study import EncounterTask, run_encounter, write_rows_csv  # noqa: E402
 
 SCENES = tuple(str(ROOT / "data" / n) for n in ("paper_experiment1.json", "sparse_3.json", "cluttered_28.json"))
 
@@ -66,11 +65,9 @@ def main(argv=None):
         opts["jerk_limited"] = a.jerk_limited
     t0 = time.perf_counter()
     strategies = tuple(a.strategies.split(","))
-    if a.only:
-        rows = run_only([int(i) for i in a.only.split(",") if i.strip()], a, strategies, opts)
-    else:
-        rows = run_encounters(a.n, SCENES, seed=a.seed, strategies=strategies, workers=a.workers,
-                              csv_path=a.csv, noise_m=a.noise, latency_samples=a.latency, dropout=a.dropout, **opts)
+    only = [int(i) for i in a.only.split(",") if i.strip()] if a.only else None
+    rows = run_encounters(a.n, SCENES, seed=a.seed, strategies=strategies, workers=a.workers, indices=only,
+                          csv_path=a.csv, noise_m=a.noise, latency_samples=a.latency, dropout=a.dropout, **opts)
     wall = time.perf_counter() - t0
     jl = {True: " --jerk-limited", False: " --no-jerk-limited", None: ""}[a.jerk_limited]
     sense = f" --noise {a.noise:g} --latency {a.latency} --dropout {a.dropout:g}" if (a.noise or a.latency or a.dropout) else ""
@@ -78,22 +75,6 @@ def main(argv=None):
     print(f"bench/encounters.py --n {a.n}{only} --workers {a.workers} --seed {a.seed}{jl}{sense}: {wall:.0f} s wall "
           f"({os.cpu_count()} cores, shared)")
     encounter_table(rows)
-    return rows
-
-
-def run_only(ids, a, strategies, opts):
-    """The encounters ``ids`` alone, seeded as in the full study (rows in id order)."""
-    from concurrent.futures import ProcessPoolExecutor
-
-    tasks = [EncounterTask(i, int(a.seed), SCENES, strategies, tuple(sorted(opts.items())), float(a.noise),
-                           int(a.latency), float(a.dropout)) for i in ids]
-    if a.workers > 1:
-        with ProcessPoolExecutor(min(a.workers, len(tasks))) as ex:
-            rows = [r for rs in ex.map(run_encounter, tasks) for r in rs]
-    else:
-        rows = [r for t in tasks for r in run_encounter(t)]
-    if a.csv:
-        write_rows_csv(rows, a.csv)
     return rows
 
 

@@ -295,6 +295,11 @@ def test_study_rows_identical_whatever_the_executor(tmp_path):
         [{k: v for k, v in r.items() if k not in timing} for r in b]
     back = rows_from_csv(tmp_path / "a.csv")
     assert [r["min_distance_m"] for r in back] == [r["min_distance_m"] for r in a]
+    # one encounter alone (bench --only): the same rows as in the full study
+    with ThreadPoolExecutor(2) as ex:
+        c = run_encounters(2, scenes, strategies=("none", "rescale"), executor=ex, indices=[1])
+    assert [{k: v for k, v in r.items() if k not in timing} for r in c] == \
+        [{k: v for k, v in r.items() if k not in timing} for r in a[2:]]
 
 
 def test_avoiding_in_a_polygon_room_keeps_every_polygons_clearance():

@@ -326,8 +326,10 @@ def write_rows_csv(rows, path: str | os.PathLike) -> None:
 
 def run_encounters(n: int, scenes, *, seed: int = 0, strategies=STUDY_STRATEGIES, executor: Executor | None = None,
                    workers: int = 1, csv_path: str | os.PathLike | None = None, noise_m: float = 0.0,
-                   latency_samples: int = 0, dropout: float = 0.0, **settings) -> list[dict]:
+                   latency_samples: int = 0, dropout: float = 0.0, indices=None, **settings) -> list[dict]:
     """Run encounters ``0..n-1`` (see the module docstring); rows in encounter order.
+    ``indices``: run just these encounter ids instead (seeded as in the full study, rows in
+    the order given; ``n`` is then ignored).
 
     ``scenes``: scenario files; ``executor``: any Executor (default: a process pool of
     ``workers``, or in-process for 1; a given executor is not shut down); ``csv_path``: rows
@@ -344,16 +346,20 @@ def run_encounters(n: int, scenes, *, seed: int = 0, strategies=STUDY_STRATEGIES
     scenes = tuple(str(Path(s)) for s in scenes)
     if not scenes:
         raise InputError("scenes: give at least one scenario file")
+    ids = list(range(n)) if indices is None else [int(i) for i in indices]
+    if not ids or min(ids) < 0:
+        raise InputError(f"indices: give encounter ids >= 0, got {indices!r}")
+    n = len(ids)
     tasks = [EncounterTask(i, int(seed), scenes, tuple(strategies), tuple(sorted(settings.items())),
-                           float(noise_m), int(latency_samples), float(dropout)) for i in range(n)]
+                           float(noise_m), int(latency_samples), float(dropout)) for i in ids]
     fh = open(csv_path, "w", newline="") if csv_path else None
     writer = None
     rows: list[dict] = []
     done: dict = {}
 
-    def emit(i, rs):
+    def emit(pos, rs):  # pos: the task's place in ``tasks``; rows written in that order
         nonlocal writer
-        done[i] = rs
+        done[pos] = rs
         while len(rows) // max(len(strategies), 1) in done:
             k = len(rows) // max(len(strategies), 1)
             for r in done.pop(k):
@@ -370,12 +376,12 @@ def run_encounters(n: int, scenes, *, seed: int = 0, strategies=STUDY_STRATEGIES
     own = executor is None and workers > 1
     try:
         if executor is None and workers <= 1:
-            for t in tasks:
-                emit(t.index, run_encounter(t))
+            for pos, t in enumerate(tasks):
+                emit(pos, run_encounter(t))
         else:
             ex = ProcessPoolExecutor(min(int(workers), n, os.cpu_count() or 1)) if own else executor
             try:
-                futures = {ex.submit(run_encounter, t): t.index for t in tasks}
+                futures = {ex.submit(run_encounter, t): pos for pos, t in enumerate(tasks)}
                 for f in as_completed(futures):
                     emit(futures[f], f.result())
             finally:

@@ -242,7 +242,12 @@ class AvoidanceSettings:
         static obstacles and the bounds; one that would enter them is replaced by the best of
         a few alternatives (the full deadbeat correction, the plan's own step, braking). In
         the bench it traded millimetre intrusions for robots braking beside an obstacle
-        while the plan ran on: the margins above are what keeps the clearance.
+        while the plan ran on (the plan's clock does not wait for the robot, so the error
+        it caused came back as a larger correction). It stays off: with
+        ``certify_executed`` every adopted plan's executed motion (over ``predict_s``) is
+        certified before adoption, which is what keeps the clearance in the bench; the
+        guard would be a last line for a measured pose that departs from the prediction
+        (not measured in the bench).
 
     Sensing:
 
