@@ -114,6 +114,29 @@ def test_tracker_exact_constant_velocity_from_the_second_sample():
             assert np.allclose(est.velocities[0], [-0.5, 0.0], atol=1e-12)
 
 
+def test_tracker_noise_estimate_and_fading_gains():
+    """The residual RMS estimates the measurement noise (0 when exact), and the fading gains
+    average the noise out: the velocity error after 8 s of track at sigma = 0.02 m is far below
+    what fixed gains 0.8 / 0.5 leave."""
+    rng = np.random.default_rng(3)
+    v_true = np.array([0.3, 0.2])
+    noisy = {"fading": ObstacleTracker(0.3, 0.05), "fixed": ObstacleTracker(0.8, 0.5)}
+    exact = ObstacleTracker()
+    errs = {k: [] for k in noisy}
+    for k in range(40):
+        t = 0.2 * k
+        xy = np.array([1.0, 2.0]) + v_true * t
+        e = rng.normal(0, 0.02, 2)
+        for name, tr in noisy.items():
+            est = tr.update(t, [{"id": 0, "t_s": t, "x_m": xy[0] + e[0], "y_m": xy[1] + e[1], "radius_m": 0.2}])
+            if k >= 20:
+                errs[name].append(np.hypot(*(est.velocities[0] - v_true)))
+        exact.update(t, [{"id": 0, "t_s": t, "x_m": xy[0], "y_m": xy[1], "radius_m": 0.2}])
+    assert np.mean(errs["fading"]) < 0.5 * np.mean(errs["fixed"])
+    assert 0.01 < noisy["fixed"].noise_m[0] < 0.06
+    assert exact.noise_m[0] < 1e-12
+
+
 def test_latency_is_predicted_forward():
     tr = ObstacleTracker()
     tr.update(0.2, [{"id": 1, "t_s": 0.0, "x_m": 0.0, "y_m": 0.0, "radius_m": 0.1}])

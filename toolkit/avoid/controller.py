@@ -177,8 +177,10 @@ class AvoidanceController:
         est = self.tracker.update(float(t_s), observations)
         # radius-aware: how far each obstacle's contact distance exceeds N
         contact = self.robot_radius_m + est.radii + self.scenario.clearance_m
+        # noisy observations: the distances are judged this much shorter (0 when exact)
+        unsure = self.settings.noise_inflation_sigmas * self.tracker.noise_m
         est = Observation(est.t_s, est.positions, est.velocities, est.radii, est.ids,
-                          np.maximum(contact - self.safety_m, 0.0))
+                          np.maximum(contact - self.safety_m, 0.0) + unsure)
         return self.step_estimated(t_s, pose, est if len(est.positions) else None)
 
     def step_estimated(self, t_s: float, pose, obs: Observation | None) -> Command:

@@ -34,6 +34,8 @@ class _Track:
     v: np.ndarray
     radius_m: float
     n: int = 1
+    res2: float = 0.0  # sum of squared residuals (m^2, both coordinates)
+    n_res: int = 0
 
 
 def parse_observation(o) -> tuple[object, float, np.ndarray, float]:
@@ -60,6 +62,9 @@ class ObstacleTracker:
     def __init__(self, alpha: float = 0.8, beta: float = 0.5, forget_s: float = 1.0):
         self.alpha, self.beta, self.forget_s = float(alpha), float(beta), float(forget_s)
         self.tracks: dict = {}
+        #: per obstacle of the last :meth:`update`: the RMS residual per coordinate (m), an
+        #: estimate of the measurement noise (0 with exact constant-velocity observations)
+        self.noise_m = np.zeros(0)
 
     def _correct(self, tr: _Track, t: float, xy: np.ndarray, r: float) -> None:
         dt = t - tr.t_s
@@ -74,6 +79,8 @@ class ObstacleTracker:
             beta = max(self.beta, 6.0 / (m * (m + 1)))
             pred = tr.xy + tr.v * dt
             res = xy - pred
+            tr.res2 += float(res @ res)
+            tr.n_res += 1
             tr.xy = pred + alpha * res
             tr.v = tr.v + (beta / dt) * res
         tr.t_s, tr.radius_m, tr.n = t, r, tr.n + 1
@@ -94,4 +101,5 @@ class ObstacleTracker:
         pos = np.array([tr.xy + tr.v * (t_s - tr.t_s) for tr in trs], dtype=float).reshape(-1, 2)
         vel = np.array([tr.v for tr in trs], dtype=float).reshape(-1, 2)
         radii = np.array([tr.radius_m for tr in trs], dtype=float)
+        self.noise_m = np.array([math.sqrt(tr.res2 / (2 * tr.n_res)) if tr.n_res else 0.0 for tr in trs])
         return Observation(float(t_s), pos, vel, radii, ids)

@@ -270,6 +270,10 @@ class AvoidanceSettings:
         not adopted (the next option is taken).
     predict_s : that prediction covers at most this long, or until the plan has arrived and
         the robot is at rest (s).
+    noise_inflation_sigmas : the monitor, the re-timing QP and the re-optimisation take each
+        obstacle's predicted distance shorter by this many times its tracker's estimated
+        measurement noise (the RMS residual per coordinate, m; 0 with exact
+        constant-velocity observations, so exact sensing is unaffected) (1).
     """
 
     cruise_fraction: float = 0.7
@@ -311,6 +315,7 @@ class AvoidanceSettings:
     tracker_forget_s: float = 1.0
     certify_executed: bool = True
     predict_s: float = 12.0
+    noise_inflation_sigmas: float = 2.0
 
     def __post_init__(self):
         for f in fields(self):
@@ -341,6 +346,10 @@ class AvoidanceSettings:
             raise InputError(f"tracker_forget_s must be > 0, got {self.tracker_forget_s!r}")
         if self.max_obstacles is not None and int(self.max_obstacles) < 1:
             raise InputError(f"max_obstacles must be >= 1, got {self.max_obstacles!r}")
+        if not self.noise_inflation_sigmas >= 0:
+            raise InputError(f"noise_inflation_sigmas must be >= 0, got {self.noise_inflation_sigmas!r}")
+        if not self.predict_s > 0:
+            raise InputError(f"predict_s must be > 0, got {self.predict_s!r}")
         if not self.retry_s > 0:
             raise InputError(f"retry_s must be > 0, got {self.retry_s!r}")
 
