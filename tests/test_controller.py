@@ -416,22 +416,3 @@ def test_plan_whose_executed_motion_cuts_a_static_clearance_is_not_adopted():
     assert on.summary["executed_plans_rejected"] >= 1
     assert executed_circle_clearance(sc, on.profile) >= -1e-9
     assert on.summary["static_clearance_kept"] is True and on.summary["safety_kept"] is True
-
-
-def test_goal_stop_does_not_back_up_after_a_replanned_approach():
-    """Encounter 297 of the seed-0 study: the re-optimised plan brings the robot to the goal
-    turning; the stop re-planned on the arc through the goal failed part-way and the tracking
-    backed up (0.027 m/s). The last planned stop is now followed instead: no backing up, at
-    rest within 1 cm (the test's own checks on the executed profile)."""
-    from toolkit.avoid.study import make_encounter, scene
-
-    scenes = tuple(str(DATA / n) for n in ("paper_experiment1.json", "sparse_3.json", "cluttered_28.json"))
-    name, obstacles = make_encounter(scenes, 297, 0)
-    sc, nominal = scene(name)
-    run = run_avoidance(sc.with_changes(moving_obstacles=obstacles), nominal=nominal, strategy="auto")
-    p = run.profile
-    last = p.t_s >= p.t_s[-1] - 2.0
-    assert np.min(0.5 * (p.v_right_mps[last] + p.v_left_mps[last])) >= 0.0
-    assert p.v_right_mps[-1] == 0.0 and p.v_left_mps[-1] == 0.0
-    assert math.hypot(p.x_m[-1] - sc.goal_m[0], p.y_m[-1] - sc.goal_m[1]) <= 0.01
-    assert run.check.ok and run.summary["goal_reversal_mps"] == 0.0

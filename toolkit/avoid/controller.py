@@ -127,7 +127,6 @@ class AvoidanceController:
         self.max_change = 0.0
         self.clipped = 0
         self.guarded = 0  # commands the static guard replaced
-        self._dock_mem: dict = {}  # the goal stop planned last (see _dock)
         self.rejected_static = 0  # plans not adopted: their executed motion fails the static certificate
         self.events: list[dict] = []
         self.reasons: list[str] = []
@@ -216,8 +215,7 @@ class AvoidanceController:
 
     def _command(self, t: float, pose: np.ndarray) -> tuple[float, float]:
         """The wheel command for ``[t, t + Ts)`` that follows the current plan."""
-        vr, vl, acc, change, was_clipped = self._track(self.plan, t, pose, self.prev, self.acc, self.jfilter,
-                                                       mem=self._dock_mem)
+        vr, vl, acc, change, was_clipped = self._track(self.plan, t, pose, self.prev, self.acc, self.jfilter)
         if self.jfilter is None:
             self.clipped += was_clipped
         else:
@@ -229,13 +227,12 @@ class AvoidanceController:
             self.acc = acc
         return vr, vl
 
-    def _track(self, plan: Trajectory, t: float, pose: np.ndarray, prev, acc, jfilter, refs=None, mem=None):
+    def _track(self, plan: Trajectory, t: float, pose: np.ndarray, prev, acc, jfilter, refs=None):
         """The tracking command for ``[t, t + Ts)`` on ``plan`` from ``pose`` with the wheel
         state ``prev`` (m/s) and ``acc`` (m/s^2; jerk filter), without side effects:
         ``(vr, vl, acc_next, filter_change, clipped)``. The live loop and the prediction of
         the executed motion (:meth:`predict_executed`) both use it. ``refs``: the plan's
-        poses at ``t`` and ``t + Ts`` (``plan.sample([t, t + Ts])[:, :3]``) if known;
-        ``mem``: the goal stop's memory (a dict, updated; see :meth:`_dock`)."""
+        poses at ``t`` and ``t + Ts`` (``plan.sample([t, t + Ts])[:, :3]``) if known."""
         robot = self.robot
         Ts = robot.sample_time_s
         if refs is None:
@@ -264,7 +261,7 @@ class AvoidanceController:
         target = jerk_target(pose, ref_now, ref, robot, self.settings.jerk_feedback_gain)
         if stopping and target[0] + target[1] < 0:
             target = (0.0, 0.0)
-        docked = self._dock(plan, pose, prev, acc, jfilter, {} if mem is None else mem) if docking else None
+        docked = self._dock(plan, pose, prev, acc, jfilter) if docking else None
         (vr, vl), acc = docked if docked is not None else jfilter.step(prev, acc, target)
         change = max(abs(vr - target[0]), abs(vl - target[1]))
         return vr, vl, acc, change, False
@@ -278,25 +275,16 @@ class AvoidanceController:
         ref_now = plan.sample(t)[0, :3]
         return [deadbeat_command(pose, ref, robot), deadbeat_command(ref_now, ref, robot), (0.0, 0.0)]
 
-    def _dock(self, plan: Trajectory, pose, prev, acc, jfilter, mem: dict):
+    def _dock(self, plan: Trajectory, pose, prev, acc, jfilter):
         """The jerk-limited stop at the goal itself (ruckig's position interface per wheel),
         once the goal is ahead and about a braking distance away (so that it stops there,
         neither short nor past it); straight braking within ``stop_tol_m`` of a goal that is
         no longer ahead; None otherwise (farther off, the deadbeat correction, which may
-        back up: the stop must end within 1 cm).
-
-        A stop is re-planned every sample on the arc through the goal; when that re-plan
-        fails (the wheels' speed ratio drifted, the arc moved: it would need a wheel to
-        reverse) after a stop was planned, the rest of the last planned stop is followed
-        (``mem``: its remaining speeds and accelerations, valid while the wheel state is the
-        one it predicted), so the robot does not fall back to a tracking that backs up."""
+        back up: the stop must end within 1 cm)."""
         st = self.settings
         goal = self.goal_xy
         dist = np.array(wheel_distances_to(pose, goal, self.robot.wheel_base_m))
         if np.any(dist <= 0.0):
-            rest = self._dock_rest(mem, prev, acc)
-            if rest is not None:
-                return rest
             if math.hypot(goal[0] - pose[0], goal[1] - pose[1]) < st.stop_tol_m:
                 # at (or just past, or beside) the goal: brake straight, never turn or back up
                 return jfilter.step(prev, acc, (0.0, 0.0))
@@ -304,36 +292,13 @@ class AvoidanceController:
         brake = jfilter.braking_distances(prev, acc)
         step_m = max(abs(prev[0]), abs(prev[1])) * self.robot.sample_time_s
         if float(np.max(dist)) > st.dock_reach * float(np.max(np.abs(brake))) + step_m:
-            return self._dock_rest(mem, prev, acc)  # a stop once planned is not given up
-        docked = jfilter.dock(prev, acc, dist, future=True)
-        if docked is not None:
-            now, (V, A) = docked
-            mem.clear()
-            mem.update(state=now, V=V, A=A)
-            return now
-        rest = self._dock_rest(mem, prev, acc)
-        if rest is not None:
-            return rest
-        if np.all(dist <= np.abs(brake)):
+            return None
+        docked = jfilter.dock(prev, acc, dist)
+        if docked is None and np.all(dist <= np.abs(brake)):
             # too fast to stop at the goal without reversing (the time-optimal stop rides the
             # braking limit): brake along the current arc, overshooting by millimetres
             return jfilter.step(prev, acc, (0.0, 0.0))
-        return None
-
-    @staticmethod
-    def _dock_rest(mem: dict, prev, acc):
-        """The next sample of the last planned goal stop, if the wheel state ``prev``, ``acc``
-        is the one it predicted (else None; ``mem`` advanced or cleared)."""
-        if not mem or len(mem["V"]) == 0:
-            mem.clear()
-            return None
-        (v0, a0) = mem["state"]
-        if max(abs(v0[0] - prev[0]), abs(v0[1] - prev[1]), abs(a0[0] - acc[0]), abs(a0[1] - acc[1])) > 1e-12:
-            mem.clear()
-            return None
-        now = (tuple(float(x) for x in mem["V"][0]), tuple(float(x) for x in mem["A"][0]))
-        mem.update(state=now, V=mem["V"][1:], A=mem["A"][1:])
-        return now
+        return docked
 
     def predict_executed(self, plan: Trajectory, t1: float, pose1, prev, acc):
         """The motion the controller will execute on ``plan`` from ``t1`` (pose ``pose1``,
@@ -351,11 +316,10 @@ class AvoidanceController:
         n_max = max(1, int(math.ceil(st.predict_s / Ts)))
         t_rest = plan.t_end if not math.isinf(plan.t_end) else plan.t_last
         refs = plan.sample(t1 + Ts * np.arange(n_max + 1))[:, :3]
-        mem = dict(self._dock_mem)  # the goal stop's memory as the live loop will hold it at t1
         vrs, vls = [], []
         for k in range(n_max):
             t = t1 + k * Ts
-            vr, vl, acc, _, _ = self._track(plan, t, pose, prev, acc, jf, refs[k:k + 2], mem)
+            vr, vl, acc, _, _ = self._track(plan, t, pose, prev, acc, jf, refs[k:k + 2])
             vrs.append(vr)
             vls.append(vl)
             pose = arc_step(pose, vr, vl, Ts, D)

@@ -187,13 +187,11 @@ class WheelJerkFilter:
         traj = out.trajectory
         return np.asarray(traj.at_time(traj.duration)[0], dtype=float)
 
-    def dock(self, v, a, distances_m, future: bool = False):
+    def dock(self, v, a, distances_m):
         """Wheel speeds and accelerations ``dt`` later on the jerk-limited trajectory that
         brings each wheel to rest after ``distances_m`` (m) more, or None if that needs a
         wheel to reverse (its speed would change sign: too fast to stop in the distance, or
-        a negative distance). The limits hold as for :meth:`step`. With ``future``: also
-        the speeds and accelerations ``(V (n, 2), A (n, 2))`` at ``2 dt, 3 dt, ...`` until
-        rest on the same trajectory (the rest of the stop, samples of one trajectory)."""
+        a negative distance). The limits hold as for :meth:`step`."""
         v = np.asarray(v, dtype=float).reshape(2)
         a = np.asarray(a, dtype=float).reshape(2)
         d = np.asarray(distances_m, dtype=float).reshape(2)
@@ -219,13 +217,7 @@ class WheelJerkFilter:
             vs = np.array([traj.at_time(float(t))[1] for t in ts])
             if np.any(vs * sgn[None, :] < -1e-9):
                 continue
-            now = tuple(float(x) for x in out.new_velocity), tuple(float(x) for x in out.new_acceleration)
-            if not future:
-                return now
-            later = [traj.at_time(min(k * self.dt, traj.duration)) for k in range(2, int(math.ceil(traj.duration / self.dt)) + 1)]
-            V = np.array([row[1] for row in later], dtype=float).reshape(-1, 2)
-            A = np.array([row[2] for row in later], dtype=float).reshape(-1, 2)
-            return now, (V, A)
+            return tuple(float(x) for x in out.new_velocity), tuple(float(x) for x in out.new_acceleration)
         return None
 
 
