@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, ToolkitError
 from ..geometry import CERT_TOL_M
 from ..kinematics import integrate_arcs
 from ..motion import arcs_from_commands, certify_motion
@@ -332,7 +332,11 @@ class AvoidanceController:
         """Least static clearance and bounds margin (m) of :meth:`predict_executed`'s motion
         (negative: it would enter a static obstacle's clearance or leave the bounds; NaN
         counts as -inf)."""
-        cert = certify_motion(self.predict_executed(plan, t1, pose1, prev, acc), self.scenario, check_goal=False)
+        try:
+            arcs = self.predict_executed(plan, t1, pose1, prev, acc)
+        except ToolkitError:  # a prediction that fails cannot certify the plan
+            return -math.inf
+        cert = certify_motion(arcs, self.scenario, check_goal=False)
         gap = min(cert.min_clearance_m, cert.bounds_margin_m)
         return gap if math.isfinite(gap) or gap == math.inf else -math.inf
 

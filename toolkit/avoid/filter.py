@@ -217,7 +217,10 @@ class WheelJerkFilter:
             vs = np.array([traj.at_time(float(t))[1] for t in ts])
             if np.any(vs * sgn[None, :] < -1e-9):
                 continue
-            return tuple(float(x) for x in out.new_velocity), tuple(float(x) for x in out.new_acceleration)
+            now = tuple(float(x) for x in out.new_velocity), tuple(float(x) for x in out.new_acceleration)
+            if not self.admissible(*now):  # from a state at the edge ruckig can overshoot the speed limit
+                continue
+            return now
         return None
 
 
