@@ -81,6 +81,8 @@ def main(argv=None):
                     help="auto adopts a feasible re-timing at once, the NLP improving on it later (default on)")
     ap.add_argument("--jerk-limited", action=argparse.BooleanOptionalAction, default=None,
                     help="jerk-limited wheel commands (ruckig filter; default: run_avoidance's default)")
+    ap.add_argument("--only", default=None,
+                    help="comma-separated encounter ids: run just those (same seeds as in the full study)")
     a = ap.parse_args(argv)
     opts = {"horizon_s": a.horizon, "nlp_window_s": a.nlp_window, "decision_budget_s": a.decision_budget,
             "decision_clock": a.decision_clock, "retime_first": a.retime_first}
@@ -88,16 +90,19 @@ def main(argv=None):
         opts["jerk_limited"] = a.jerk_limited
     load0 = os.getloadavg()
     t0 = time.perf_counter()
-    rows = run_encounters(a.n, SCENES, seed=a.seed, strategies=tuple(a.strategies.split(",")), workers=a.workers,
+    strategies = tuple(a.strategies.split(","))
+    only = [int(i) for i in a.only.split(",") if i.strip()] if a.only else None
+    rows = run_encounters(a.n, SCENES, seed=a.seed, strategies=strategies, workers=a.workers, indices=only,
                           csv_path=a.csv, noise_m=a.noise, latency_samples=a.latency, dropout=a.dropout, **opts)
     wall = time.perf_counter() - t0
     jl = {True: " --jerk-limited", False: " --no-jerk-limited", None: ""}[a.jerk_limited]
     sense = f" --noise {a.noise:g} --latency {a.latency} --dropout {a.dropout:g}" if (a.noise or a.latency or a.dropout) else ""
     budget = (f" --decision-budget {a.decision_budget if a.decision_budget is not None else 'none'}"
               f" --decision-clock {a.decision_clock}" + ("" if a.retime_first else " --no-retime-first"))
-    print(f"bench/encounters.py --n {a.n} --workers {a.workers} --seed {a.seed}{jl}{sense}{budget}: {wall:.0f} s wall "
-          f"({os.cpu_count()} cores, shared; load average 1/5/15 min before {'/'.join(f'{x:.1f}' for x in load0)}, "
-          f"after {'/'.join(f'{x:.1f}' for x in os.getloadavg())})")
+    only = f" --only {a.only}" if a.only else ""
+    print(f"bench/encounters.py --n {a.n}{only} --workers {a.workers} --seed {a.seed}{jl}{sense}{budget}: "
+          f"{wall:.0f} s wall ({os.cpu_count()} cores, shared; load average 1/5/15 min before "
+          f"{'/'.join(f'{x:.1f}' for x in load0)}, after {'/'.join(f'{x:.1f}' for x in os.getloadavg())})")
     encounter_table(rows)
     return rows
 

@@ -114,6 +114,29 @@ def test_tracker_exact_constant_velocity_from_the_second_sample():
             assert np.allclose(est.velocities[0], [-0.5, 0.0], atol=1e-12)
 
 
+def test_tracker_noise_estimate_and_fading_gains():
+    """The residual RMS estimates the measurement noise (0 when exact), and the fading gains
+    average the noise out: the velocity error after 8 s of track at sigma = 0.02 m is far below
+    what fixed gains 0.8 / 0.5 leave."""
+    rng = np.random.default_rng(3)
+    v_true = np.array([0.3, 0.2])
+    noisy = {"fading": ObstacleTracker(0.3, 0.05), "fixed": ObstacleTracker(0.8, 0.5)}
+    exact = ObstacleTracker()
+    errs = {k: [] for k in noisy}
+    for k in range(40):
+        t = 0.2 * k
+        xy = np.array([1.0, 2.0]) + v_true * t
+        e = rng.normal(0, 0.02, 2)
+        for name, tr in noisy.items():
+            est = tr.update(t, [{"id": 0, "t_s": t, "x_m": xy[0] + e[0], "y_m": xy[1] + e[1], "radius_m": 0.2}])
+            if k >= 20:
+                errs[name].append(np.hypot(*(est.velocities[0] - v_true)))
+        exact.update(t, [{"id": 0, "t_s": t, "x_m": xy[0], "y_m": xy[1], "radius_m": 0.2}])
+    assert np.mean(errs["fading"]) < 0.5 * np.mean(errs["fixed"])
+    assert 0.01 < noisy["fixed"].noise_m[0] < 0.06
+    assert exact.noise_m[0] < 1e-12
+
+
 def test_latency_is_predicted_forward():
     tr = ObstacleTracker()
     tr.update(0.2, [{"id": 1, "t_s": 0.0, "x_m": 0.0, "y_m": 0.0, "radius_m": 0.1}])
@@ -296,3 +319,101 @@ def test_study_rows_identical_whatever_the_executor(tmp_path):
         [{k: v for k, v in r.items() if k not in timing} for r in b]
     back = rows_from_csv(tmp_path / "a.csv")
     assert [r["min_distance_m"] for r in back] == [r["min_distance_m"] for r in a]
+    # one encounter alone (bench --only): the same rows as in the full study
+    with ThreadPoolExecutor(2) as ex:
+        c = run_encounters(2, scenes, strategies=("none", "rescale"), executor=ex, indices=[1])
+    assert [{k: v for k, v in r.items() if k not in timing} for r in c] == \
+        [{k: v for k, v in r.items() if k not in timing} for r in a[2:]]
+
+
+def test_avoiding_in_a_polygon_room_keeps_every_polygons_clearance():
+    """Issue 13 item 3 (avoidance): a moving obstacle crosses the exact shortest path through
+    polygonal furniture; the executed ``auto`` run (dense points on the test's own arcs) stays
+    outside every polygon's and circle's clearance, by shapely, and the JSON says so."""
+    shapely = pytest.importorskip("shapely")
+    from shapely.geometry import Point, Polygon
+
+    sc = load_scenario(DATA / "polygon_room.json")
+    # the exact optimum with 5 cm more clearance: room for the nominal profile's smoothing
+    path = exact_shortest_path(sc.with_changes(clearance_m=sc.clearance_m + 0.05)).path_m
+    base = run_avoidance(sc, path, strategy="none").profile
+    i = len(base.t_s) // 2  # the robot's pose halfway: the obstacle crosses there at that time
+    th = base.theta_rad[i]
+    side = np.array([-math.sin(th), math.cos(th)])
+    meet = np.array([base.x_m[i], base.y_m[i]])
+    t_meet, speed = float(base.t_s[i]), 0.3
+    start = meet + side * speed * t_meet
+    ob = MovingObstacle(radius_m=0.15, center_m=(float(start[0]), float(start[1])), speed_mps=speed,
+                        heading_rad=float(math.atan2(-side[1], -side[0])))
+    run = run_avoidance(sc.with_changes(moving_obstacles=(ob,)), path, strategy="auto")
+    s, p = run.summary, run.profile
+    assert any(e["action"] != "none" for e in s["events"])  # it did avoid
+    Ts, D = sc.robot.sample_time_s, sc.robot.wheel_base_m
+    polys = [Polygon(pg) for pg in (np.asarray(q["vertices"]) for q in
+                                    __import__("json").loads((DATA / "polygon_room.json").read_text())["polygons"])]
+    worst = math.inf
+    for k in range(len(p.x_m) - 1):
+        for q in arc_points((p.x_m[k], p.y_m[k], p.theta_rad[k]), p.v_right_mps[k], p.v_left_mps[k], Ts, D, 12):
+            pt = Point(q[0], q[1])
+            worst = min(worst, min(pg.exterior.distance(pt) * (-1.0 if pg.contains(pt) else 1.0) for pg in polys)
+                        - sc.clearance_m)
+            for o in sc.obstacles:
+                worst = min(worst, math.hypot(q[0] - o.center_m[0], q[1] - o.center_m[1]) - o.radius_m - sc.clearance_m)
+    assert worst >= -1e-6
+    assert s["static_clearance_kept"] is True and s["min_static_clearance_m"] <= worst + 1e-4
+    assert s["safety_kept"] is True
+    assert math.hypot(p.x_m[-1] - sc.goal_m[0], p.y_m[-1] - sc.goal_m[1]) <= 0.01
+
+
+def test_predicted_executed_motion_is_the_executed_motion(exp2):
+    """The prediction a plan is certified on (tracker + jerk filter stepped on the plan) is
+    what the controller then drives, by the test's own exact-arc loop (no obstacles: no decision
+    changes the plan)."""
+    sc, path = exp2
+    sc = sc.with_changes(moving_obstacles=())
+    ctrl = AvoidanceController(sc, path, strategy="auto")
+    Ts, D = sc.robot.sample_time_s, sc.robot.wheel_base_m
+    pose = ctrl.start_pose
+    poses = []
+    pred = None
+    for k in range(70):
+        cmd = ctrl.step(k * Ts, pose, [])
+        pose = arc_step(pose, cmd.v_right_mps, cmd.v_left_mps, Ts, D)
+        if k == 20:  # after the command for [t_20, t_21): predict from t_21 on
+            pred = ctrl.predict_executed(ctrl.plan, (k + 1) * Ts, pose, (cmd.v_right_mps, cmd.v_left_mps), ctrl.acc)
+        if k > 20:
+            poses.append(pose)
+    got = np.array(poses)
+    assert np.max(np.abs(pred.poses[1:len(got) + 1, :2] - got[:, :2])) < 1e-9
+
+
+def executed_circle_clearance(sc, p, n=40):
+    """The test's own check: least clearance of dense points on the executed arcs to the
+    inflated circles (m)."""
+    Ts, D = sc.robot.sample_time_s, sc.robot.wheel_base_m
+    c = np.array([o.center_m for o in sc.obstacles])
+    r = np.array([o.radius_m for o in sc.obstacles]) + sc.clearance_m
+    worst = math.inf
+    for i in range(len(p.x_m) - 1):
+        pts = arc_points((p.x_m[i], p.y_m[i], p.theta_rad[i]), p.v_right_mps[i], p.v_left_mps[i], Ts, D, n)
+        worst = min(worst, float(np.min(np.hypot(pts[:, None, 0] - c[None, :, 0], pts[:, None, 1] - c[None, :, 1]) - r)))
+    return worst
+
+
+def test_plan_whose_executed_motion_cuts_a_static_clearance_is_not_adopted():
+    """Encounter 6 of the seed-0 study: without the executed-motion certificate the tracking of
+    the adopted re-optimised plan cuts into a static obstacle's clearance; with it (the
+    default) that plan is not adopted and the executed run keeps every clearance."""
+    from toolkit.avoid.study import make_encounter, scene
+
+    scenes = tuple(str(DATA / n) for n in ("paper_experiment1.json", "sparse_3.json", "cluttered_28.json"))
+    name, obstacles = make_encounter(scenes, 6, 0)
+    sc, nominal = scene(name)
+    sc = sc.with_changes(moving_obstacles=obstacles)
+    off = run_avoidance(sc, nominal=nominal, strategy="auto", certify_executed=False)
+    assert executed_circle_clearance(sc, off.profile) < 0.0
+    assert off.summary["static_clearance_kept"] is False
+    on = run_avoidance(sc, nominal=nominal, strategy="auto")
+    assert on.summary["executed_plans_rejected"] >= 1
+    assert executed_circle_clearance(sc, on.profile) >= -1e-9
+    assert on.summary["static_clearance_kept"] is True and on.summary["safety_kept"] is True

@@ -9,10 +9,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError, SolveError
-from ..kinematics import body_to_wheel_speeds, track_arcs
 from ..scenario import Robot
 
-__all__ = ["WheelJerkFilter", "deadbeat_command", "step_command", "rest_reachable", "jerk_target", "parked"]
+__all__ = ["WheelJerkFilter", "deadbeat_command", "arc_step", "step_command", "rest_reachable", "jerk_target", "parked"]
+
+
+#: the goal stop is planned within this fraction below the acceleration and jerk limits first (1)
+DOCK_HEADROOM = 0.15
 
 
 def _positive(value, name: str) -> float:
@@ -92,16 +95,22 @@ class WheelJerkFilter:
         object.__setattr__(self, "_input", inp)
         object.__setattr__(self, "_output", OutputParameter(2))
         object.__setattr__(self, "_accepted", (Result.Working, Result.Finished))
-        # the stop at the goal: the position interface, to rest after given wheel distances
-        dock = InputParameter(2)
-        dock.synchronization = Synchronization.Phase  # constant wheel-speed ratio (one arc) where it can
-        dock.max_velocity = [v_lim] * 2
-        dock.max_acceleration = [a_lim] * 2
-        dock.max_jerk = [j_lim] * 2
-        dock.target_velocity = [0.0] * 2
-        dock.target_acceleration = [0.0] * 2
+        # the stop at the goal: the position interface, to rest after given wheel distances,
+        # planned within DOCK_HEADROOM of the acceleration and jerk limits and, if that cannot
+        # stop in the distance, within the full limits (a stop planned at the limits rides the
+        # braking boundary and the next sample's replan, on a slightly moved arc, falls off it)
+        docks = []
+        for f in (1.0 - DOCK_HEADROOM, 1.0):
+            dock = InputParameter(2)
+            dock.synchronization = Synchronization.Phase  # constant wheel-speed ratio (one arc) where it can
+            dock.max_velocity = [v_lim] * 2
+            dock.max_acceleration = [a_lim * f] * 2
+            dock.max_jerk = [j_lim * f] * 2
+            dock.target_velocity = [0.0] * 2
+            dock.target_acceleration = [0.0] * 2
+            docks.append(dock)
         object.__setattr__(self, "_dock_generator", Ruckig(2, self.dt))
-        object.__setattr__(self, "_dock_input", dock)
+        object.__setattr__(self, "_dock_inputs", tuple(docks))
         object.__setattr__(self, "_dock_output", OutputParameter(2))
 
     @classmethod
@@ -186,39 +195,74 @@ class WheelJerkFilter:
         v = np.asarray(v, dtype=float).reshape(2)
         a = np.asarray(a, dtype=float).reshape(2)
         d = np.asarray(distances_m, dtype=float).reshape(2)
-        if not (np.all(np.isfinite(d)) and self.admissible(v, a)) or np.any(d * np.where(v != 0, np.sign(v), 1.0) < 0):
+        if not (np.all(np.isfinite(d)) and self.admissible(v, a)) or np.any(d * np.where(np.abs(v) > 1e-9, np.sign(v), 1.0) < 0):
             return None
         _, a_lim, _ = self.limits
-        inp, out = self._dock_input, self._dock_output
-        inp.current_position = [0.0, 0.0]
-        inp.current_velocity = v.tolist()
-        inp.current_acceleration = np.clip(a, -a_lim, a_lim).tolist()
-        inp.target_position = d.tolist()
-        try:
-            res = self._dock_generator.update(inp, out)
-        except Exception:  # an input ruckig refuses: no docking, the caller stops otherwise
-            return None
-        if res not in self._accepted:
-            return None
-        # a wheel that would reverse on the way (sampled finely; the profile has few phases)
-        traj = out.trajectory
-        ts = np.linspace(0.0, traj.duration, 64)
-        vs = np.array([traj.at_time(float(t))[1] for t in ts])
+        out = self._dock_output
         sgn = np.sign(d)
-        if np.any(vs * sgn[None, :] < -1e-9):
-            return None
-        return tuple(float(x) for x in out.new_velocity), tuple(float(x) for x in out.new_acceleration)
+        for inp in self._dock_inputs:
+            inp.current_position = [0.0, 0.0]
+            inp.current_velocity = v.tolist()
+            inp.current_acceleration = np.clip(a, -a_lim, a_lim).tolist()
+            inp.target_position = d.tolist()
+            try:
+                res = self._dock_generator.update(inp, out)
+            except Exception:  # an input ruckig refuses: no docking, the caller stops otherwise
+                continue
+            if res not in self._accepted:
+                continue
+            # a wheel that would reverse on the way (sampled finely; the profile has few phases)
+            traj = out.trajectory
+            ts = np.linspace(0.0, traj.duration, 64)
+            vs = np.array([traj.at_time(float(t))[1] for t in ts])
+            if np.any(vs * sgn[None, :] < -1e-9):
+                continue
+            now = tuple(float(x) for x in out.new_velocity), tuple(float(x) for x in out.new_acceleration)
+            if not self.admissible(*now):  # from a state at the edge ruckig can overshoot the speed limit
+                continue
+            return now
+        return None
 
 
 def deadbeat_command(pose: np.ndarray, ref: np.ndarray, robot: Robot) -> tuple[float, float]:
     """Constant wheel speeds ``(V_R, V_L)`` (m/s) that take ``pose`` to the reference pose in
-    one sample on one arc (deadbeat), unclipped."""
-    ref = np.array(ref, dtype=float)
+    one sample on one arc (deadbeat), unclipped: one step of
+    :func:`toolkit.kinematics.track_arcs` (``beta = 0.5``) in scalar arithmetic (it runs
+    every sample and in every prediction of the executed motion)."""
+    x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
     # heading reference continuous with the actual heading
-    ref[2] = pose[2] + (ref[2] - pose[2] + math.pi) % (2 * math.pi) - math.pi
-    v, w, _ = track_arcs(np.array([pose, ref]), robot.sample_time_s, beta=0.5)
-    vr, vl = body_to_wheel_speeds(v[0], w[0], robot.wheel_base_m)
-    return float(vr), float(vl)
+    th_ref = th + (float(ref[2]) - th + math.pi) % (2 * math.pi) - math.pi
+    cx, cy = float(ref[0]) - x, float(ref[1]) - y
+    d_head = th_ref - th
+    chord = math.hypot(cx, cy)
+    if chord > 1e-12 * max(1.0, abs(x), abs(y), abs(float(ref[0])), abs(float(ref[1]))):
+        d_pos = 2.0 * ((math.atan2(cy, cx) - th + math.pi) % (2.0 * math.pi) - math.pi)
+        # a chord pointing backwards means the reference reverses: keep the heading arc
+        dth = 0.5 * d_head + 0.5 * d_pos if abs(d_pos - d_head) < math.pi else d_head
+    else:
+        dth = d_head
+    mid = th + 0.5 * dth
+    a = 0.5 * dth
+    sinc = 1.0 - a * a / 6.0 if abs(a) < 1e-4 else math.sin(a) / a
+    Ts = robot.sample_time_s
+    v = (cx * math.cos(mid) + cy * math.sin(mid)) / sinc / Ts
+    w = dth / Ts
+    half = 0.5 * robot.wheel_base_m * w
+    return v + half, v - half
+
+
+def arc_step(pose, vr: float, vl: float, dt_s: float, wheel_base_m: float) -> np.ndarray:
+    """The pose ``dt_s`` later on the exact arc of constant wheel speeds ``vr``, ``vl`` (m/s):
+    :func:`toolkit.kinematics.integrate_arcs` for one step in scalar arithmetic (equal to
+    rounding), for the prediction of the executed motion."""
+    v = 0.5 * (vr + vl)
+    dth = (vr - vl) / wheel_base_m * dt_s
+    a = 0.5 * dth
+    sinc = 1.0 - a * a / 6.0 if abs(a) < 1e-4 else math.sin(a) / a
+    mid = float(pose[2]) + a
+    chord = v * dt_s * sinc
+    return np.array([float(pose[0]) + chord * math.cos(mid), float(pose[1]) + chord * math.sin(mid),
+                     float(pose[2]) + dth])
 
 
 def step_command(pose: np.ndarray, ref: np.ndarray, prev: tuple[float, float], robot: Robot):

@@ -164,6 +164,7 @@ def run_encounter(task: EncounterTask) -> list[dict]:
             "filtered_commands": s.get("filtered_commands", 0),
             "min_static_clearance_m": s["min_static_clearance_m"], "static_clearance_kept": s["static_clearance_kept"],
             "final_position_error_m": s["final_position_error_m"], "guarded_commands": s["static_guard_commands"],
+            "goal_reversal_mps": s["goal_reversal_mps"], "executed_plans_rejected": s["executed_plans_rejected"],
             "decision_times_s": list(run_decisions(s)),
             **step_timing(run, s["events"], sc.robot.sample_time_s),
             "actions": "+".join(f"{a}{n}" for a, n in s["actions"].items() if n),
@@ -266,6 +267,13 @@ def encounter_table(rows, out=None):
           + ", ".join(f"{s} {_pct([r['final_position_error_m'] <= 0.01 for r in rs]).strip()} (max "
                       f"{1e3 * max(r['final_position_error_m'] for r in rs):.1f} mm)" for s, rs in by.items() if rs),
           file=out)
+    print("clean stop (within 1 cm, no backing up over the last 2 s): "
+          + ", ".join(f"{s} {_pct([r['final_position_error_m'] <= 0.01 and r.get('goal_reversal_mps', 0.0) == 0.0 for r in rs]).strip()} "
+                      f"(worst backing {max(r.get('goal_reversal_mps', 0.0) for r in rs):.4f} m/s)"
+                      for s, rs in by.items() if rs), file=out)
+    rej = [r.get("executed_plans_rejected", 0) for r in rows if r["strategy"] != "none"]
+    print(f"plans not adopted because their predicted executed motion entered a static clearance: {sum(rej)} "
+          f"(in {sum(1 for x in rej if x)} runs)", file=out)
     steps = [t for r in rows if r["strategy"] != "none" for t in r["decision_times_s"]]
     if steps:
         print(f"controller decisions (every solve in a step: triggers, resumes, improvements): {len(steps)}, "
@@ -372,8 +380,10 @@ def write_rows_csv(rows, path: str | os.PathLike) -> None:
 
 def run_encounters(n: int, scenes, *, seed: int = 0, strategies=STUDY_STRATEGIES, executor: Executor | None = None,
                    workers: int = 1, csv_path: str | os.PathLike | None = None, noise_m: float = 0.0,
-                   latency_samples: int = 0, dropout: float = 0.0, **settings) -> list[dict]:
+                   latency_samples: int = 0, dropout: float = 0.0, indices=None, **settings) -> list[dict]:
     """Run encounters ``0..n-1`` (see the module docstring); rows in encounter order.
+    ``indices``: run just these encounter ids instead (seeded as in the full study, rows in
+    the order given; ``n`` is then ignored).
 
     ``scenes``: scenario files; ``executor``: any Executor (default: a process pool of
     ``workers``, or in-process for 1; a given executor is not shut down); ``csv_path``: rows
@@ -390,16 +400,20 @@ def run_encounters(n: int, scenes, *, seed: int = 0, strategies=STUDY_STRATEGIES
     scenes = tuple(str(Path(s)) for s in scenes)
     if not scenes:
         raise InputError("scenes: give at least one scenario file")
+    ids = list(range(n)) if indices is None else [int(i) for i in indices]
+    if not ids or min(ids) < 0:
+        raise InputError(f"indices: give encounter ids >= 0, got {indices!r}")
+    n = len(ids)
     tasks = [EncounterTask(i, int(seed), scenes, tuple(strategies), tuple(sorted(settings.items())),
-                           float(noise_m), int(latency_samples), float(dropout)) for i in range(n)]
+                           float(noise_m), int(latency_samples), float(dropout)) for i in ids]
     fh = open(csv_path, "w", newline="") if csv_path else None
     writer = None
     rows: list[dict] = []
     done: dict = {}
 
-    def emit(i, rs):
+    def emit(pos, rs):  # pos: the task's place in ``tasks``; rows written in that order
         nonlocal writer
-        done[i] = rs
+        done[pos] = rs
         while len(rows) // max(len(strategies), 1) in done:
             k = len(rows) // max(len(strategies), 1)
             for r in done.pop(k):
@@ -416,12 +430,12 @@ def run_encounters(n: int, scenes, *, seed: int = 0, strategies=STUDY_STRATEGIES
     own = executor is None and workers > 1
     try:
         if executor is None and workers <= 1:
-            for t in tasks:
-                emit(t.index, run_encounter(t))
+            for pos, t in enumerate(tasks):
+                emit(pos, run_encounter(t))
         else:
             ex = ProcessPoolExecutor(min(int(workers), n, os.cpu_count() or 1)) if own else executor
             try:
-                futures = {ex.submit(run_encounter, t): t.index for t in tasks}
+                futures = {ex.submit(run_encounter, t): pos for pos, t in enumerate(tasks)}
                 for f in as_completed(futures):
                     emit(futures[f], f.result())
             finally:

@@ -243,15 +243,23 @@ class AvoidanceSettings:
         static obstacles and the bounds; one that would enter them is replaced by the best of
         a few alternatives (the full deadbeat correction, the plan's own step, braking). In
         the bench it traded millimetre intrusions for robots braking beside an obstacle
-        while the plan ran on: the margins above are what keeps the clearance.
+        while the plan ran on (the plan's clock does not wait for the robot, so the error
+        it caused came back as a larger correction). It stays off: with
+        ``certify_executed`` every adopted plan's executed motion (over ``predict_s``) is
+        certified before adoption, which is what keeps the clearance in the bench; the
+        guard would be a last line for a measured pose that departs from the prediction
+        (not measured in the bench).
 
     Sensing:
 
     max_obstacles : the window NLP is built for this many moving obstacles up front (None:
         one, rebuilt from the per-process cache when more are observed) (1).
-    tracker_alpha, tracker_beta : gains of the alpha-beta filter that estimates each
-        observed obstacle's position and velocity (1; 1 and 1: the last position and the
-        backward difference).
+    tracker_alpha, tracker_beta : the floors of the gains of the alpha-beta filter that
+        estimates each observed obstacle's position and velocity (1; the gains start as a
+        least-squares line fit's and fade to these, :mod:`toolkit.avoid.estimate`; 1 and 1:
+        the last position and the backward difference). Lower: less noise in the
+        prediction (at sigma = 0.02 m, 0.3 and 0.05 give a 3-s prediction error of about
+        4 cm after 3 s of track, 0.8 and 0.5 about 24 cm), slower to follow a turn.
     tracker_forget_s : an obstacle not observed for this long is dropped (s).
 
     Real time:
@@ -274,6 +282,20 @@ class AvoidanceSettings:
         NLP in that step; the NLP then tries from the next sample on (as an improvement,
         adopted only if it gains ``improve_gain_s`` and passes every check). Cheaper
         decisions, later arrivals.
+
+    Executed-motion certificate:
+
+    certify_executed : before a plan is adopted (a decision's option, an improvement, the
+        return from a refuge) the motion the controller will execute on it (its tracker and
+        jerk filter stepped on the plan, integrated as exact arcs) is certified against the
+        static obstacles and the bounds; a plan whose executed motion would enter them is
+        not adopted (the next option is taken).
+    predict_s : that prediction covers at most this long, or until the plan has arrived and
+        the robot is at rest (s).
+    noise_inflation_sigmas : the monitor, the re-timing QP and the re-optimisation take each
+        obstacle's predicted distance shorter by this many times its tracker's estimated
+        measurement noise (the RMS residual per coordinate, m; 0 with exact
+        constant-velocity observations, so exact sensing is unaffected) (1).
     """
 
     cruise_fraction: float = 0.7
@@ -310,12 +332,15 @@ class AvoidanceSettings:
     nlp_static_margin_m: float = 0.02
     static_guard: bool = False
     max_obstacles: int | None = None
-    tracker_alpha: float = 0.8
-    tracker_beta: float = 0.5
+    tracker_alpha: float = 0.3
+    tracker_beta: float = 0.05
     tracker_forget_s: float = 1.0
     decision_budget_s: float | None = None
     decision_clock: str = "wall"
     retime_first: bool = False
+    certify_executed: bool = True
+    predict_s: float = 12.0
+    noise_inflation_sigmas: float = 2.0
 
     def __post_init__(self):
         for f in fields(self):
@@ -346,6 +371,10 @@ class AvoidanceSettings:
             raise InputError(f"tracker_forget_s must be > 0, got {self.tracker_forget_s!r}")
         if self.max_obstacles is not None and int(self.max_obstacles) < 1:
             raise InputError(f"max_obstacles must be >= 1, got {self.max_obstacles!r}")
+        if not self.noise_inflation_sigmas >= 0:
+            raise InputError(f"noise_inflation_sigmas must be >= 0, got {self.noise_inflation_sigmas!r}")
+        if not self.predict_s > 0:
+            raise InputError(f"predict_s must be > 0, got {self.predict_s!r}")
         if not self.retry_s > 0:
             raise InputError(f"retry_s must be > 0, got {self.retry_s!r}")
         if self.decision_clock not in ("wall", "cpu"):
