@@ -195,3 +195,25 @@ def test_avoid_evades_unless_told_not_to(tmp_path):
     assert r.returncode == 1 and "breached" in r.stderr and "Traceback" not in r.stderr
     s = json.loads(out.read_text())
     assert not s["safety_kept"] and s["evasive_manoeuvres"] == 0 and s["settings"]["evade"] is False
+
+
+def test_avoid_from_a_result_names_avoid_in_its_errors(write_json, tmp_path):
+    sc = dict(ONE, moving_obstacles=[{"center": [5, 9], "radius": 0.2, "speed": 0.3, "heading": -1.5708}])
+    forged = write_json({"path_m": [[1, 5], [9, 5]]}, "forged.json")  # straight through the obstacle
+    r = run_cli("avoid", write_json(sc, "mov.json"), "--from", forged, "--out", tmp_path / "a.json")
+    assert r.returncode == 2 and r.stderr.startswith("path-toolkit avoid: "), r.stderr
+    assert "path_m is not a valid path" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_a_run_stopped_before_the_goal_is_not_called_a_breach():
+    from types import SimpleNamespace
+
+    from toolkit.cli import avoid_problems
+
+    ok = SimpleNamespace(ok=True, reasons=[])
+    base = {"safety_kept": False, "breach_m": 0.0, "contact": False, "goal_reached": False,
+            "static_clearance_kept": True, "min_static_clearance_m": 0.1, "reasons": ["run stopped at t = 9.0 s"]}
+    (msg,) = avoid_problems(base, ok)
+    assert msg.startswith("the run stopped before reaching the goal") and "breached" not in msg
+    (msg,) = avoid_problems(dict(base, breach_m=0.2), ok)
+    assert "breached" in msg and "N short by 0.200 m" in msg

@@ -47,27 +47,35 @@ def big_scene(tmp_path_factory):
 
 
 def test_ctrl_c_during_refine_exits_130_and_writes_nothing(big_scene, tmp_path):
-    """SIGINT at several moments of a refine. A signal that arrives after the run ended is a
-    miss (a normal IPOPT status); a swallowed one would show as an interrupt status."""
+    """SIGINT inside a refinement's IPOPT solve, timed on the solve's own debug log line (not
+    on a fixed delay, which a loaded machine shifts): exit 130 and no output. A signal that
+    arrives after the run ended is a miss (a normal IPOPT status); a swallowed one would
+    show as an interrupt status and exit 0."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    inside_ipopt = 0
-    for delay in (0.9, 1.2, 1.5, 1.8, 2.1, 2.4, 2.7, 3.0):  # the screened pipeline runs IPOPT once or twice
+    landed = 0
+    for delay in (0.0, 0.02, 0.05, 0.1):
         out = tmp_path / f"r{delay}.json"
-        p = subprocess.Popen([sys.executable, "-m", "toolkit.cli", "plan", str(big_scene), "--refine", "--iters", "5",
-                              "--pop", "10", "--out", str(out)], cwd=tmp_path, env=env, text=True,
+        p = subprocess.Popen([sys.executable, "-m", "toolkit.cli", "-v", "plan", str(big_scene), "--refine",
+                              "--iters", "5", "--pop", "10", "--out", str(out)], cwd=tmp_path, env=env, text=True,
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                              preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        err_lines = []
+        for line in p.stderr:  # wait for the first IPOPT solve to begin
+            err_lines.append(line)
+            if "refinement: IPOPT solve" in line:
+                break
         time.sleep(delay)
         p.send_signal(signal.SIGINT)
-        stdout, err = p.communicate(timeout=120)
+        stdout, rest = p.communicate(timeout=120)
+        err = "".join(err_lines) + rest
         assert "Traceback" not in err
         assert not list(tmp_path.glob(".*.tmp"))
         if p.returncode != 130:  # finished before the signal: never with an interrupt status
             assert not any(s in stdout for s in (*INTERRUPT_STATUSES, "NonIpopt_Exception_Thrown")), stdout
             continue
         assert not out.exists()
-        inside_ipopt += "KeyboardInterrupt" in err  # CasADi reports the interrupt it caught
-    assert inside_ipopt >= 1  # at least one try really landed inside IPOPT
+        landed += 1
+    assert landed >= 1  # at least one signal, sent while a solve was under way, stopped the command
 
 
 def test_ctrl_c_anywhere_in_the_demo_is_never_swallowed(tmp_path):

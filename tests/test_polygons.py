@@ -161,3 +161,9 @@ def test_polygon_scene_round_trips_through_save(tmp_path):
     save_scenario(s, tmp_path / "room.json")
     back = load_scenario(tmp_path / "room.json")
     assert back.polygons == s.polygons and back.polygons[0].vertices_m[0] == pytest.approx((4.0, 2.0))
+
+
+def test_boolean_vertex_coordinates_are_refused():
+    # JSON true/false are not coordinates (numpy would read them as 1.0 and 0.0)
+    with pytest.raises(InputError, match=r"polygons\[0\]: .*true/false"):
+        polygon_from_vertices([[True, 1.0], [3.0, 1.0], [3.0, 3.0]], "polygons[0]")

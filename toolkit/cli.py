@@ -178,8 +178,9 @@ def cmd_exact(args) -> int:
     return 0
 
 
-def _path_from_result(path: str, scen):
-    """The path to time from a plan or exact result JSON: the refined path when valid."""
+def _path_from_result(path: str, scen, command: str = "profile"):
+    """The path to time from a plan or exact result JSON: the refined path when valid
+    (``command`` names the command in the error messages)."""
     import numpy as np
 
     from ._checks import FieldError, point
@@ -188,23 +189,23 @@ def _path_from_result(path: str, scen):
 
     data = read_json(path, "plan or exact result")
     if not isinstance(data, dict) or "path_m" not in data:
-        raise UsageError(f"path-toolkit profile: {path}: path_m: missing (expected a plan or exact result)")
+        raise UsageError(f"path-toolkit {command}: {path}: path_m: missing (expected a plan or exact result)")
     ref = data.get("refined")
     if ref is not None and not isinstance(ref, dict):
-        raise UsageError(f"path-toolkit profile: {path}: refined: expected an object")
+        raise UsageError(f"path-toolkit {command}: {path}: refined: expected an object")
     use_refined = isinstance(ref, dict) and ref.get("refined") is True and ref.get("valid") is True
     if use_refined and "path_m" not in ref:
-        raise UsageError(f"path-toolkit profile: {path}: refined.path_m: missing")
+        raise UsageError(f"path-toolkit {command}: {path}: refined.path_m: missing")
     key, raw = ("refined.path_m", ref["path_m"]) if use_refined else ("path_m", data["path_m"])
     if not isinstance(raw, list) or len(raw) < 2:
-        raise UsageError(f"path-toolkit profile: {path}: {key}: expected a list of at least two [x, y] points")
+        raise UsageError(f"path-toolkit {command}: {path}: {key}: expected a list of at least two [x, y] points")
     try:
         p = np.array([point(q, f"{key}[{i}]") for i, q in enumerate(raw)], dtype=float)
     except FieldError as exc:
-        raise UsageError(f"path-toolkit profile: {path}: {exc}") from None
+        raise UsageError(f"path-toolkit {command}: {path}: {exc}") from None
     cert = certify(p, scen)
     if not cert.valid:
-        raise UsageError(f"path-toolkit profile: {path}: {key} is not a valid path of {scen.name}: {cert.reason}")
+        raise UsageError(f"path-toolkit {command}: {path}: {key} is not a valid path of {scen.name}: {cert.reason}")
     return p
 
 
@@ -255,7 +256,7 @@ def cmd_profile(args) -> int:
 def _nominal_path(args, scen, command: str):
     """The path to drive: from ``--from`` (certified), else a refined HGAMCPSO plan."""
     if args.from_result:
-        return _path_from_result(args.from_result, scen)
+        return _path_from_result(args.from_result, scen, command)
     from .planning import plan
 
     res = plan(scen, "hgamcpso", seed=0, refine=True)
@@ -320,7 +321,11 @@ def avoid_line(scen, s: dict, n_obstacles: int) -> str:
 def avoid_problems(s: dict, check) -> list[str]:
     """Why an avoidance run is exit 1 (empty: it is not)."""
     problems = []
-    if not s["safety_kept"]:
+    stopped = not s.get("breach_m") and not s.get("contact") and s.get("goal_reached") is False
+    if not s["safety_kept"] and stopped:  # nothing breached, but the run ended before the goal
+        problems.append("the run stopped before reaching the goal, so safety is not established for the "
+                        "whole run" + (": " + "; ".join(s.get("reasons", [])) if s.get("reasons") else ""))
+    elif not s["safety_kept"]:
         breach = s.get("breach_m")
         problems.append("the safety distance was breached or the robot touched an obstacle"
                         + (f" (N short by {breach:.3f} m)" if breach else "")

@@ -68,6 +68,9 @@ def _signed_area(v: np.ndarray) -> float:
 
 def _ring(vertices, where: str) -> np.ndarray:
     """Vertices as an (n, 2) float array, closing duplicate dropped; cheap checks."""
+    if isinstance(vertices, (list, tuple)) and any(
+            isinstance(c, bool) for q in vertices if isinstance(q, (list, tuple)) for c in q):
+        raise InputError(f"{where}: expected a list of [x, y] numbers (not true/false)")
     try:
         v = np.asarray(vertices, dtype=float)
     except (TypeError, ValueError):

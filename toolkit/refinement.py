@@ -119,6 +119,7 @@ input comes back unchanged, ``valid=False``.
 """
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass
@@ -132,6 +133,8 @@ from .interrupt import solve_boundary
 from .scenario import Scenario
 
 __all__ = ["RefineResult", "refine", "polish", "resample_polyline", "turning_angles", "densify_polyline"]
+
+log = logging.getLogger(__name__)
 
 #: IPOPT return statuses accepted as a solution (the result is certified anyway).
 ACCEPTED_STATUSES = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
@@ -297,6 +300,7 @@ def _solve(init: np.ndarray, scenario: Scenario, seg: np.ndarray, obs: np.ndarra
            **kwargs: Any) -> tuple[np.ndarray, str, int]:
     """:func:`_solve_ipopt` at a solve boundary: a Ctrl-C anywhere in CasADi (set-up or
     IPOPT, which would swallow it into a status) stops the command."""
+    log.debug("refinement: IPOPT solve of %d waypoints", len(init))  # tests time their Ctrl-C on this line
     with solve_boundary():
         return _solve_ipopt(init, scenario, seg, obs, **kwargs)
 
