@@ -167,3 +167,14 @@ def test_boolean_vertex_coordinates_are_refused():
     # JSON true/false are not coordinates (numpy would read them as 1.0 and 0.0)
     with pytest.raises(InputError, match=r"polygons\[0\]: .*true/false"):
         polygon_from_vertices([[True, 1.0], [3.0, 1.0], [3.0, 3.0]], "polygons[0]")
+
+
+@pytest.mark.parametrize("seed, n", [(13, 8), (14, 8), (29, 8), (2, 16), (4, 16)])
+def test_random_polygon_scenes_are_simple_where_the_generator_used_to_fold_a_ring(seed, n):
+    from toolkit.generate import random_polygon_scenario
+
+    sc = random_polygon_scenario(seed, n)  # these seeds drew a self-intersecting ring before
+    assert len(sc.polygons) == n
+    for p in sc.polygons:  # shapely's own validity, not the toolkit's check
+        ring = shapely.LinearRing(p.vertices_m)
+        assert ring.is_simple and shapely.Polygon(ring).is_valid and shapely.Polygon(ring).area > 0

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import InputError
 from .scenario import Circle, Robot, Scenario
 
 __all__ = ["random_scenario", "random_polygon_scenario"]
@@ -78,7 +79,11 @@ def random_polygon_scenario(seed: int, n_polygons: int = 8, *, n_circles: int = 
             th = np.sort(rng.uniform(0.0, 2 * np.pi, k))
             rad = size * rng.uniform(0.4, 1.0, k)
             verts = np.column_stack([c[0] + rad * np.cos(th), c[1] + rad * np.sin(th)])
-            polygons.append(polygon_from_vertices(verts.tolist(), f"polygons[{len(polygons)}]"))
+            try:
+                polygons.append(polygon_from_vertices(verts.tolist(), f"polygons[{len(polygons)}]"))
+            except InputError:  # an angular gap over pi can fold the ring: draw this one again
+                placed.pop()
+                continue
         else:
             circles.append(Circle((float(c[0]), float(c[1])), float(size)))
     return Scenario(name=name or f"random-polygons-{n_polygons}-seed{seed}", bounds_m=tuple(map(float, bounds_m)),
