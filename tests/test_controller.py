@@ -330,7 +330,7 @@ def test_avoiding_in_a_polygon_room_keeps_every_polygons_clearance():
     """Issue 13 item 3 (avoidance): a moving obstacle crosses the exact shortest path through
     polygonal furniture; the executed ``auto`` run (dense points on the test's own arcs) stays
     outside every polygon's and circle's clearance, by shapely, and the JSON says so."""
-    shapely = pytest.importorskip("shapely")
+    pytest.importorskip("shapely")
     from shapely.geometry import Point, Polygon
 
     sc = load_scenario(DATA / "polygon_room.json")

@@ -217,7 +217,7 @@ class AvoidanceController:
         self.poses.append(pose.copy())
         n_ev = len(self.events)
         K = 0 if obs is None else len(obs.positions)
-        robot, st, N = self.robot, self.settings, self.safety_m
+        robot = self.robot
         Ts = robot.sample_time_s
         if self.k == 0 and K:
             self._log_start_inside(pose, obs)

@@ -3,7 +3,6 @@ re-optimisation, evasive manoeuvres) and choose one."""
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import replace
 
 from .evade import evade_options
