@@ -417,3 +417,42 @@ def test_plan_whose_executed_motion_cuts_a_static_clearance_is_not_adopted():
     assert on.summary["executed_plans_rejected"] >= 1
     assert executed_circle_clearance(sc, on.profile) >= -1e-9
     assert on.summary["static_clearance_kept"] is True and on.summary["safety_kept"] is True
+
+
+@pytest.mark.parametrize("jerk_limited", [True, False])
+@pytest.mark.parametrize("before_arrival_s, past_m, aside_m", [(0.0, 0.05, 0.02), (1.0, 0.08, 0.0), (0.0, 0.0, -0.04)])
+def test_goal_overshot_is_reapproached_forward(before_arrival_s, past_m, aside_m, jerk_limited):
+    """A measured pose that jumps past (or beside) the goal near the end, as a localisation
+    correction would: the robot brakes, turns on the spot and drives forward onto the goal,
+    never backing up, within the wheel limits (second differences of the commands, checked
+    here), at rest within 1 cm of the goal."""
+    sc = load_scenario(DATA / "paper_experiment1.json")
+    path = exact_shortest_path(sc).path_m
+    ctrl = AvoidanceController(sc, path, jerk_limited=jerk_limited)
+    r = sc.robot
+    Ts, D = r.sample_time_s, r.wheel_base_m
+    goal = np.asarray(sc.goal_m, dtype=float)
+    heading = math.atan2(*(goal - path[-2])[::-1])
+    jump = goal + past_m * np.array([math.cos(heading), math.sin(heading)]) \
+        + aside_m * np.array([-math.sin(heading), math.cos(heading)])
+    pose, jumped, cmds = ctrl.start_pose, False, [(0.0, 0.0)]
+    for k in range(3000):
+        t = k * Ts
+        if not jumped and t >= ctrl.plan.t_end - before_arrival_s:
+            pose, jumped, k_jump = np.array([jump[0], jump[1], pose[2]]), True, len(cmds)
+        cmd = ctrl.step(t, pose)
+        if cmd.done:
+            break
+        cmds.append((cmd.v_right_mps, cmd.v_left_mps))
+        pose = arc_step(pose, cmd.v_right_mps, cmd.v_left_mps, Ts, D)
+    else:
+        pytest.fail("the controller never stopped")
+    assert jumped
+    w = np.array(cmds + [(0.0, 0.0)])  # the run ends at rest
+    assert np.all(w[k_jump:].sum(axis=1) >= -1e-12)  # body speed never negative: no backing up
+    assert math.hypot(*(pose[:2] - goal)) <= 0.01
+    tol = 1 + 1e-9
+    assert np.max(np.abs(w)) <= r.max_wheel_speed_mps * tol
+    assert np.max(np.abs(np.diff(w, axis=0))) <= r.max_wheel_accel_mps2 * Ts * tol
+    if jerk_limited:
+        assert np.max(np.abs(np.diff(w, 2, axis=0))) <= r.max_wheel_jerk_mps3 * Ts * Ts * tol

@@ -277,15 +277,19 @@ class AvoidanceController:
         stopping = (not math.isinf(plan.t_end) and t + Ts >= plan.t_end - 1e-9
                     and math.hypot(self.goal_xy[0] - pose[0], self.goal_xy[1] - pose[1]) < self.settings.stop_tol_m)
         docking = not math.isinf(plan.t_end) and t + Ts >= plan.t_end - self.settings.dock_s
+        arrived = not math.isinf(plan.t_end) and t + Ts >= plan.t_end - 1e-9
         if jfilter is None:
             vr, vl, was_clipped = step_command(pose, ref, prev, robot)
-            if stopping and vr + vl < 0:
+            if arrived and (vr + vl < 0 or turning_in_place(prev)):
+                vr, vl, was_clipped = self._reapproach_clipped(pose, prev)
+            elif docking and vr + vl < 0:
                 vr, vl, was_clipped = step_command(pose, pose, prev, robot)
             return vr, vl, None, 0.0, was_clipped
         target = jerk_target(pose, ref_now, ref, robot, self.settings.jerk_feedback_gain)
-        if stopping and target[0] + target[1] < 0:
+        if docking and target[0] + target[1] < 0:
+            # near the end the robot never backs up: ahead of the plan it brakes and waits
             target = (0.0, 0.0)
-        docked = self._dock(plan, pose, prev, acc, jfilter) if docking else None
+        docked = self._dock(plan, pose, prev, acc, jfilter, arrived) if docking else None
         (vr, vl), acc = docked if docked is not None else jfilter.step(prev, acc, target)
         change = max(abs(vr - target[0]), abs(vl - target[1]))
         return vr, vl, acc, change, False
@@ -299,30 +303,74 @@ class AvoidanceController:
         ref_now = plan.sample(t)[0, :3]
         return [deadbeat_command(pose, ref, robot), deadbeat_command(ref_now, ref, robot), (0.0, 0.0)]
 
-    def _dock(self, plan: Trajectory, pose, prev, acc, jfilter):
+    def _dock(self, plan: Trajectory, pose, prev, acc, jfilter, arrived: bool = False):
         """The jerk-limited stop at the goal itself (ruckig's position interface per wheel),
         once the goal is ahead and about a braking distance away (so that it stops there,
         neither short nor past it); straight braking within ``stop_tol_m`` of a goal that is
-        no longer ahead; None otherwise (farther off, the deadbeat correction, which may
-        back up: the stop must end within 1 cm)."""
+        no longer ahead; None otherwise (farther off, the deadbeat correction). Once the plan
+        has ``arrived`` the robot docks from any distance, and where it cannot (the goal
+        behind or beside it, or too fast to stop on the arc through it) it re-approaches
+        without backing up (:meth:`_reapproach`)."""
         st = self.settings
         goal = self.goal_xy
+        gap = math.hypot(goal[0] - pose[0], goal[1] - pose[1])
         dist = np.array(wheel_distances_to(pose, goal, self.robot.wheel_base_m))
+        if arrived and turning_in_place(prev):
+            return self._reapproach(pose, prev, acc, jfilter)
         if np.any(dist <= 0.0):
-            if math.hypot(goal[0] - pose[0], goal[1] - pose[1]) < st.stop_tol_m:
+            if gap < st.stop_tol_m:
                 # at (or just past, or beside) the goal: brake straight, never turn or back up
                 return jfilter.step(prev, acc, (0.0, 0.0))
-            return None
+            return self._reapproach(pose, prev, acc, jfilter) if arrived else None
         brake = jfilter.braking_distances(prev, acc)
         step_m = max(abs(prev[0]), abs(prev[1])) * self.robot.sample_time_s
-        if float(np.max(dist)) > st.dock_reach * float(np.max(np.abs(brake))) + step_m:
+        if not arrived and float(np.max(dist)) > st.dock_reach * float(np.max(np.abs(brake))) + step_m:
             return None
         docked = jfilter.dock(prev, acc, dist)
-        if docked is None and np.all(dist <= np.abs(brake)):
+        if docked is None and np.all(dist <= np.abs(brake)) and (gap < st.stop_tol_m or not arrived):
             # too fast to stop at the goal without reversing (the time-optimal stop rides the
             # braking limit): brake along the current arc, overshooting by millimetres
             return jfilter.step(prev, acc, (0.0, 0.0))
+        if docked is None and arrived:
+            return self._reapproach(pose, prev, acc, jfilter)
         return docked
+
+    def _reapproach(self, pose, prev, acc, jfilter):
+        """After the plan's arrival, a goal the robot cannot dock on from where it is (behind
+        it, beside it, or too close for its speed): brake to rest (never backing up), turn on
+        the spot to face the goal (the wheels in opposite directions, body speed zero), then
+        :meth:`_dock` drives forward onto it."""
+        if not (at_rest(prev, acc) or turning_in_place(prev)):
+            return jfilter.step(prev, acc, (0.0, 0.0))
+        goal = self.goal_xy
+        alpha = (math.atan2(goal[1] - pose[1], goal[0] - pose[0]) - pose[2] + math.pi) % (2 * math.pi) - math.pi
+        half_m = 0.5 * alpha * self.robot.wheel_base_m
+        turned = jfilter.dock(prev, acc, (half_m, -half_m))
+        return turned if turned is not None else jfilter.step(prev, acc, (0.0, 0.0))
+
+    def _reapproach_clipped(self, pose, prev):
+        """:meth:`_reapproach` for the speed and acceleration clip (no jerk filter): brake,
+        turn on the spot to face the goal, then drive the arc through it, each wheel no
+        faster than it can still stop on its remaining distance."""
+        robot = self.robot
+        if not (at_rest(prev, None) or turning_in_place(prev)):
+            return step_command(pose, pose, prev, robot)
+        goal = self.goal_xy
+        alpha = (math.atan2(goal[1] - pose[1], goal[0] - pose[0]) - pose[2] + math.pi) % (2 * math.pi) - math.pi
+        dist = np.array(wheel_distances_to(pose, goal, robot.wheel_base_m))
+        if not np.all(dist > 0.0):
+            half_m = 0.5 * alpha * robot.wheel_base_m
+            dist = np.array([half_m, -half_m])  # turn on the spot
+        Ts = robot.sample_time_s
+        dmax = robot.max_wheel_accel_mps2 * Ts * (1 - 1e-9)
+        far_m = float(np.max(np.abs(dist)))
+        if far_m < 1e-12:
+            return 0.0, 0.0, False
+        # the deadbeat speeds, scaled together (the same arc) to what can stop in time
+        scale = min(1.0, stoppable_speed(far_m, dmax, Ts) * Ts / far_m)
+        out = [min(max(scale * d / Ts, p - dmax), p + dmax) for d, p in zip(dist, prev)]
+        vmax = robot.max_wheel_speed_mps * (1 - 1e-9)
+        return min(max(out[0], -vmax), vmax), min(max(out[1], -vmax), vmax), scale < 1.0
 
     def predict_executed(self, plan: Trajectory, t1: float, pose1, prev, acc):
         """The motion the controller will execute on ``plan`` from ``t1`` (pose ``pose1``,
@@ -555,6 +603,24 @@ class AvoidanceController:
                 f"window gains {-opt.time_loss_s:.2f} s (predicted min distance "
                 f"{opt.predicted_min_distance_m:.3f} m)"))
             self.plans.append(plan_record(t1, self.plan))
+
+
+def at_rest(prev, acc, tol: float = 1e-9) -> bool:
+    """The wheels stand still: speeds ``prev`` (m/s) and accelerations ``acc`` (m/s^2; None:
+    not tracked) within ``tol``."""
+    return max(abs(prev[0]), abs(prev[1])) <= tol and (acc is None or max(abs(acc[0]), abs(acc[1])) <= tol)
+
+
+def turning_in_place(prev, tol: float = 1e-9) -> bool:
+    """The wheels turn in opposite directions at the same speed (body speed zero, m/s)."""
+    return prev[0] * prev[1] < 0.0 and min(abs(prev[0]), abs(prev[1])) > tol and abs(prev[0] + prev[1]) <= tol
+
+
+def stoppable_speed(distance_m: float, step_mps: float, dt_s: float) -> float:
+    """The highest speed (m/s) held for ``dt_s`` from which steps down of ``step_mps`` per
+    sample stop within ``distance_m``: ``v = n step`` covers ``dt step n (n + 1) / 2``."""
+    n = 0.5 * (math.sqrt(1.0 + 8.0 * distance_m / (dt_s * step_mps)) - 1.0)
+    return step_mps * n
 
 
 def wheel_distances_to(pose, goal, wheel_base_m: float) -> tuple[float, float]:

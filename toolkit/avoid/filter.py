@@ -191,11 +191,12 @@ class WheelJerkFilter:
         """Wheel speeds and accelerations ``dt`` later on the jerk-limited trajectory that
         brings each wheel to rest after ``distances_m`` (m) more, or None if that needs a
         wheel to reverse (its speed would change sign: too fast to stop in the distance, or
-        a negative distance). The limits hold as for :meth:`step`."""
+        a distance against its motion; from rest either sign is a move, e.g. a turn on the
+        spot). The limits hold as for :meth:`step`."""
         v = np.asarray(v, dtype=float).reshape(2)
         a = np.asarray(a, dtype=float).reshape(2)
         d = np.asarray(distances_m, dtype=float).reshape(2)
-        if not (np.all(np.isfinite(d)) and self.admissible(v, a)) or np.any(d * np.where(np.abs(v) > 1e-9, np.sign(v), 1.0) < 0):
+        if not (np.all(np.isfinite(d)) and self.admissible(v, a)) or np.any(d * np.where(np.abs(v) > 1e-9, np.sign(v), 0.0) < 0):
             return None
         _, a_lim, _ = self.limits
         out = self._dock_output
