@@ -214,3 +214,42 @@ def test_retime_first_adopts_a_feasible_retiming_without_the_nlp(lane):
     t = plan.t[(plan.t >= t0) & (plan.t <= t0 + 10.0)]
     xy = plan.sample(t)[:, :2]
     assert np.min(np.hypot(*(xy - obs.predict(t)[0]).T)) >= 0.75 + 0.025 - 1e-6
+
+
+@pytest.mark.parametrize("budget_s", [None, 10.0])
+def test_improvements_get_a_slice_of_the_step(monkeypatch, budget_s):
+    """With a decision budget an improvement (the plan in force keeps N) is solved within
+    ``improve_slice_s`` of the step, the rest of the budget left to the step; without a
+    budget nothing is cut (deterministic runs)."""
+    import toolkit.avoid.controller as controller_mod
+
+    sc = load_scenario(DATA / "paper_experiment2.json")
+    path = exact_shortest_path(sc).path_m
+    seen = []
+    real_option, real_improve = controller_mod.replan_option, AvoidanceController._improve
+    inside = []
+
+    def improve(self, *args):
+        inside.append(True)
+        try:
+            return real_improve(self, *args)
+        finally:
+            inside.pop()
+            seen[-1] += (self.ctx.deadline_s,)  # restored after the improvement
+
+    def option(plan, obs, t1, state, ctx, *args, **kwargs):
+        if inside:
+            seen.append((ctx.deadline_s - ctx.clock(),))
+        return real_option(plan, obs, t1, state, ctx, *args, **kwargs)
+
+    monkeypatch.setattr(controller_mod, "replan_option", option)
+    monkeypatch.setattr(AvoidanceController, "_improve", improve)
+    run_kwargs = {"decision_budget_s": budget_s, "improve_slice_s": 0.02, "decision_clock": "cpu"}
+    from toolkit.avoid.simulator import run_avoidance
+    run_avoidance(sc, path, strategy="auto", **run_kwargs)
+    assert seen, "Experiment 2 should try an improvement"
+    for left_s, after_s in seen:
+        if budget_s is None:
+            assert math.isinf(left_s) and math.isinf(after_s)
+        else:
+            assert 0.0 < left_s <= 0.02 and after_s > time.process_time() + 1.0

@@ -586,7 +586,14 @@ class AvoidanceController:
         self._next_improve = t + st.improve_every_s
         self._improve_fails += 1
         t_dec = time.perf_counter()
-        opt = replan_option(self.plan, obs, t1, self._state(nxt, wheels), self.ctx)
+        deadline = self.ctx.deadline_s
+        if st.improve_slice_s is not None and math.isfinite(deadline):
+            # background work: a slice of the step; a cut solve continues at the next sample
+            self.ctx.deadline_s = min(deadline, self.ctx.clock() + st.improve_slice_s)
+        try:
+            opt = replan_option(self.plan, obs, t1, self._state(nxt, wheels), self.ctx)
+        finally:
+            self.ctx.deadline_s = deadline
         ok = opt.feasible and opt.time_loss_s < -st.improve_gain_s and self._executed_ok(opt, t1, nxt, wheels)
         solve = time.perf_counter() - t_dec
         self.decision_times_s.append(solve)

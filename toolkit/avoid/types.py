@@ -278,6 +278,10 @@ class AvoidanceSettings:
         what a robot needs) or ``"cpu"`` (the process's CPU time, :func:`time.process_time`:
         on a shared, loaded machine the decisions then get the CPU time they would have with a
         core to themselves, for bench figures of the algorithm; no real-time guarantee).
+    improve_slice_s : with a decision budget, a step spends at most this long (on the decision
+        clock) on an improvement (not urgent: the plan in force keeps N); a solve it cuts is
+        continued from its iterate at the next sample, so an improvement is spread over a few
+        steps and the steps stay short (s; None: the whole budget).
     retime_first : with ``auto``, a feasible re-timing is adopted at once, without the window
         NLP in that step; the NLP then tries from the next sample on (as an improvement,
         adopted only if it gains ``improve_gain_s`` and passes every check). Cheaper
@@ -338,6 +342,7 @@ class AvoidanceSettings:
     decision_budget_s: float | None = None
     decision_clock: str = "wall"
     retime_first: bool = False
+    improve_slice_s: float | None = 0.01
     certify_executed: bool = True
     predict_s: float = 12.0
     noise_inflation_sigmas: float = 2.0
@@ -360,7 +365,7 @@ class AvoidanceSettings:
             raise InputError(f"qp_backend must be 'osqp' or 'cvxpy', got {self.qp_backend!r}")
         if not 0.0 < self.jerk_feedback_gain <= 1.0:
             raise InputError(f"jerk_feedback_gain must be in (0, 1], got {self.jerk_feedback_gain!r}")
-        for name in ("window_s", "nlp_window_s", "max_duration_s", "robot_radius_m"):
+        for name in ("window_s", "nlp_window_s", "max_duration_s", "robot_radius_m", "improve_slice_s"):
             v = getattr(self, name)
             if v is not None and not (math.isfinite(v) and v > 0):
                 raise InputError(f"{name} must be > 0, got {v!r}")
@@ -452,6 +457,7 @@ class DecisionContext:
     continue_next: bool = False
     clock: Any = time.perf_counter
     retime_first: bool = False
+    improve_slice_s: float | None = 0.01
     improve_next: bool = False
 
 
