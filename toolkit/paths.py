@@ -71,6 +71,7 @@ def spline_paths(start_m, goal_m, control_points_m: np.ndarray, n_samples: int =
     total = chord.sum(axis=1, keepdims=True)
     h = np.maximum(chord, 1e-6 * np.maximum(total, 1e-12))
 
+    slope = dy / h[..., None]  # (P, m-1, 2)
     M = np.zeros((P, m, 2))  # second derivatives, zero at both ends (natural spline)
     if m > 2:
         k = m - 2
@@ -79,7 +80,6 @@ def spline_paths(start_m, goal_m, control_points_m: np.ndarray, n_samples: int =
         flat[:, :: k + 1] = 2.0 * (h[:, :-1] + h[:, 1:])
         flat[:, k :: k + 1] = h[:, 1:-1]  # sub-diagonal
         flat[:, 1 :: k + 1] = h[:, 1:-1]  # super-diagonal
-        slope = dy / h[..., None]  # (P, m-1, 2)
         rhs = 6.0 * (slope[:, 1:] - slope[:, :-1])  # (P, k, 2)
         M[:, 1:-1] = np.linalg.solve(A, rhs)
 
@@ -88,7 +88,7 @@ def spline_paths(start_m, goal_m, control_points_m: np.ndarray, n_samples: int =
     # product of per-interval power-form coefficients with [1, f, f^2, f^3].
     q = samples_per_interval(n, n_samples)
     hh = h[..., None]
-    c1 = dy / hh - hh * (2.0 * M[:, :-1] + M[:, 1:]) / 6.0
+    c1 = slope - hh * (2.0 * M[:, :-1] + M[:, 1:]) / 6.0  # slope = dy / hh
     c3 = (M[:, 1:] - M[:, :-1]) / (6.0 * hh)
     # S(a) = y_i + a c1 + a^2 c2 + a^3 c3, a = f h_i: fold the powers of h_i in
     # built in the (2, P, m-1, 4) layout the product wants, without a stack and a copy

@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -115,8 +116,12 @@ class PathCost:
         """
         X = np.asarray(X, dtype=float)
         cp = X.reshape(X.shape[0], self.n_points, 2)
-        return spline_paths(self.scenario.start_m, self.scenario.goal_m, cp, self.n_samples,
-                            coordinate_major=coordinate_major)
+        return spline_paths(self._ends_m[0], self._ends_m[1], cp, self.n_samples, coordinate_major=coordinate_major)
+
+    @cached_property
+    def _ends_m(self) -> tuple[np.ndarray, np.ndarray]:
+        """Start and goal as float arrays, converted once."""
+        return np.asarray(self.scenario.start_m, float), np.asarray(self.scenario.goal_m, float)
 
     def center_d2(self, xy: np.ndarray) -> np.ndarray:
         """Squared distances (K, P, S) from every sample to every obstacle centre, m^2."""
@@ -134,7 +139,7 @@ class PathCost:
         """:meth:`out_of_box` from the paths' extreme coordinates, each (P,)."""
         xmin, xmax, ymin, ymax = self.scenario.bounds_m
         out = np.maximum(np.maximum(xmin - x_lo, x_hi - xmax), np.maximum(ymin - y_lo, y_hi - ymax))
-        return np.maximum(out, 0.0) / float(np.hypot(xmax - xmin, ymax - ymin))
+        return np.maximum(out, 0.0) / self._circles.diag_m
 
     def violation(self, xy: np.ndarray) -> np.ndarray:
         """Worst relative violation (P,) of paths in the (2, P, S) layout; 0 when feasible.
@@ -198,19 +203,24 @@ class PathCost:
                     v[cert.closest_polygon, p, cert.closest_segment] = -cert.min_clearance_m
         return v
 
+    @cached_property
+    def _circles(self) -> "_CircleTables":
+        """Per-scenario constants of :meth:`_circle_violations`, computed once."""
+        return _CircleTables.of(self.scenario)
+
     def _circle_violations(self, xy: np.ndarray, segments=None) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`violations` of the circles and the bounds alone."""
-        s = self.scenario
+        tab = self._circles
         px, py = xy[0], xy[1]
         ext = px.min(axis=1), px.max(axis=1), py.min(axis=1), py.max(axis=1)  # (P,) each
         out = self._out_of_box(*ext)
-        out_m = out * float(np.hypot(*(s.upper_m - s.lower_m)))
-        if not len(s.obstacles):
+        out_m = out * tab.diag_m
+        if not tab.n_obstacles:
             return out, out_m
         if segments is None:
             seg2 = (px[:, 1:] - px[:, :-1]) ** 2 + (py[:, 1:] - py[:, :-1]) ** 2
             segments = seg2, np.sqrt(seg2)
-        R, c = s.inflated_radii_m, s.centers_m
+        R = tab.radii_m
         P, S = px.shape
         K = len(R)
         # Only the nearest segment s* of each (obstacle k, candidate p) sets its depth,
@@ -223,7 +233,7 @@ class PathCost:
         # distances that decide are exact float64.
         quarter_h2 = 0.25 * segments[0].max(axis=1)  # (P,)
         # |c|^2 + |p|^2 bounds, from the extremes (NaN propagates, as over all samples)
-        scale2 = (float(np.abs(c).max()) ** 2 + float(np.maximum(-ext[0], ext[1]).max()) ** 2
+        scale2 = (tab.center_abs2 + float(np.maximum(-ext[0], ext[1]).max()) ** 2
                   + float(np.maximum(-ext[2], ext[3]).max()) ** 2)
         scale = np.sqrt(scale2)
         # 1. Blocks of B segments: every end in a block is within the block's arc length
@@ -231,44 +241,50 @@ class PathCost:
         # farther than sqrt(min(R, D)^2 + h^2/4) + reach holds no end of s* (the per-end
         # test over all of (K, P, S) measured 2-3x slower).
         B = _BLOCK
-        first = np.arange(0, S - 1, B)
-        mid = np.minimum(first + B // 2, S - 1)  # (blocks,)
+        blocks = _block_layout(S)
         seg = segments[1]
-        if first.size * B > S - 1:  # pad the short last block with zero-length segments
-            seg = np.concatenate([seg, np.zeros((P, first.size * B - (S - 1)))], axis=1)
-        halves = seg.reshape(P, 2 * first.size, B // 2)  # arc length of each half block
+        if blocks.padded:  # pad the short last block with zero-length segments
+            seg = np.concatenate([seg, np.zeros((P, blocks.count * B - (S - 1)))], axis=1)
+        halves = seg.reshape(P, 2 * blocks.count, B // 2)  # arc length of each half block
         arc = halves[..., 0]
         for t in range(1, B // 2):  # column adds: a sum over a short axis is 5x slower
             arc = arc + halves[..., t]
         reach = np.maximum(arc[:, 0::2], arc[:, 1::2])  # (P, blocks)
         reach = (reach * (1.0 + 1e-4) + 1e-5 * scale).astype(np.float32)
-        c32 = c.astype(np.float32)
-        xm, ym = px[:, mid].astype(np.float32), py[:, mid].astype(np.float32)
-        dm = np.sqrt((xm - c32[:, 0, None, None]) ** 2 + (ym - c32[:, 1, None, None]) ** 2)
-        near = np.minimum(R[:, None], dm.min(axis=2) * (1.0 + 1e-4) + 1e-5 * scale)  # (K, P)
+        # middle samples flat, (P blocks,), against (K, 1) centres: long inner loops
+        xm, ym = (v[:, blocks.mid].astype(np.float32).reshape(-1) for v in (px, py))
+        dm = np.sqrt((xm - tab.cx32_m) ** 2 + (ym - tab.cy32_m) ** 2)  # (K, P blocks)
+        # the minimum over each candidate's blocks: reduceat, 2x cheaper than a min over a short last axis
+        dm_min = np.minimum.reduceat(dm.reshape(-1), _group_starts(K * P, blocks.count)).reshape(K, P)
+        dm = dm.reshape(K, P, blocks.count)
+        near = np.minimum(tab.radii_col_m, dm_min * (1.0 + 1e-4) + 1e-5 * scale)  # (K, P)
         wide = np.sqrt((near**2 + quarter_h2) * (1.0 + 1e-4) + 1e-5 * scale2) * (1.0 + 1e-4) + 1e-5 * scale
-        k_idx, p_idx, b_idx = np.unravel_index(np.flatnonzero(dm < wide.astype(np.float32)[..., None] + reach),
-                                               dm.shape)  # (k, p)-major
+        kept = np.flatnonzero(dm < wide.astype(np.float32)[..., None] + reach)  # (k, p)-major
+        kp, b_idx = np.divmod(kept, blocks.count)  # kp = k P + p
+        k_idx, p_idx = np.divmod(kp, P)
         depth_m = np.zeros(P * K)  # deepest penetration of each (candidate, obstacle)
         if p_idx.size:
             # 2. The ends of the kept blocks, (n, B + 1), and their segments, (n, B); a
             # short last block repeats its last end and segment (harmless in a max).
-            j = np.minimum(b_idx[:, None] * B + np.arange(B + 1), S - 1)
+            j = b_idx[:, None] * B + blocks.ends
+            if blocks.padded:
+                j = np.minimum(j, S - 1)
             i = p_idx[:, None] * S + j
             fx, fy = px.reshape(-1), py.reshape(-1)
-            d2 = ((fx[i].astype(np.float32) - c32[k_idx, 0, None]) ** 2
-                  + (fy[i].astype(np.float32) - c32[k_idx, 1, None]) ** 2)
-            kp = k_idx * P + p_idx
+            d2 = ((fx[i].astype(np.float32) - tab.cx32_m[k_idx]) ** 2
+                  + (fy[i].astype(np.float32) - tab.cy32_m[k_idx]) ** 2)
             new = np.concatenate(([True], kp[1:] != kp[:-1]))  # first row of each (k, p)
             group = np.cumsum(new) - 1
             nearest2 = np.minimum.reduceat(d2.reshape(-1), np.flatnonzero(new) * (B + 1))  # D^2 per (k, p)
-            thr = np.minimum(R[k_idx] ** 2, nearest2[group] * (1.0 + 1e-4) + 1e-5 * scale2) + quarter_h2[p_idx]
+            thr = np.minimum(tab.radii2_m[k_idx], nearest2[group] * (1.0 + 1e-4) + 1e-5 * scale2) + quarter_h2[p_idx]
             hit = d2 < (thr * (1.0 + 1e-4) + 1e-5 * scale2)[:, None]
-            r, col = np.nonzero(hit[:, :-1] | hit[:, 1:])
+            # flatnonzero + divmod: the (row, column) pairs of np.nonzero, 3x cheaper here
+            r, col = np.divmod(np.flatnonzero(hit[:, :-1] | hit[:, 1:]), B)
             if r.size:
                 k_idx, p_idx = k_idx[r], p_idx[r]
-                a = p_idx * S + np.minimum(j[r, col], S - 2)
-                d = _segment_distance_pairs(fx[a], fy[a], fx[a + 1], fy[a + 1], c[k_idx, 0], c[k_idx, 1])
+                a = p_idx * S + np.minimum(j[r, col], S - 2) if blocks.padded else i[r, col]
+                b = a + 1
+                d = _segment_distance_pairs(fx[a], fy[a], fx[b], fy[b], tab.cx_m[k_idx], tab.cy_m[k_idx])
                 np.maximum.at(depth_m, p_idx * K + k_idx, np.maximum(R[k_idx] - d, 0.0))
         depth_m = depth_m.reshape(P, K)
         worst = (depth_m / R).max(axis=1)
@@ -491,6 +507,61 @@ def _segment_distance_pairs(ax, ay, bx, by, cx, cy) -> np.ndarray:
     np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)  # np.clip's values, less overhead
     ex, ey = wx - t * dx, wy - t * dy
     return np.sqrt(ex * ex + ey * ey)
+
+
+@dataclass(frozen=True)
+class _CircleTables:
+    """Per-scenario constants of the population cost, in the layouts
+    :meth:`PathCost._circle_violations` wants; computed once per PathCost."""
+
+    n_obstacles: int
+    diag_m: float  # the bounds' diagonal
+    radii_m: np.ndarray  # (K,) inflated radii
+    radii_col_m: np.ndarray  # (K, 1)
+    radii2_m: np.ndarray  # (K,) squared
+    cx_m: np.ndarray  # (K,) centre x
+    cy_m: np.ndarray  # (K,) centre y
+    cx32_m: np.ndarray  # (K, 1) float32 centre x
+    cy32_m: np.ndarray  # (K, 1) float32 centre y
+    center_abs2: float  # largest |centre coordinate|, squared (0 without obstacles)
+
+    @classmethod
+    def of(cls, s: Scenario) -> "_CircleTables":
+        xmin, xmax, ymin, ymax = s.bounds_m
+        R, c = s.inflated_radii_m, s.centers_m
+        c32 = c.astype(np.float32)
+        return cls(n_obstacles=len(s.obstacles), diag_m=float(np.hypot(xmax - xmin, ymax - ymin)),
+                   radii_m=R, radii_col_m=R[:, None], radii2_m=R**2, cx_m=c[:, 0].copy(), cy_m=c[:, 1].copy(),
+                   cx32_m=c32[:, 0, None], cy32_m=c32[:, 1, None],
+                   center_abs2=float(np.abs(c).max()) ** 2 if len(s.obstacles) else 0.0)
+
+
+@dataclass(frozen=True)
+class _Blocks:
+    """The filter's blocks of :data:`_BLOCK` segments on paths of S samples."""
+
+    count: int
+    mid: slice | np.ndarray  # middle sample of each block
+    padded: bool  # the last block is short
+    ends: np.ndarray  # 0 .. B: the ends of a block's segments, from its first sample
+
+
+@lru_cache(maxsize=64)
+def _group_starts(n_groups: int, size: int) -> np.ndarray:
+    """0, size, 2 size, ...: the starts of ``n_groups`` consecutive groups (reduceat indices)."""
+    starts = np.arange(0, n_groups * size, size)
+    starts.flags.writeable = False
+    return starts
+
+
+@lru_cache(maxsize=16)
+def _block_layout(S: int) -> _Blocks:
+    B = _BLOCK
+    first = np.arange(0, S - 1, B)
+    mid = np.minimum(first + B // 2, S - 1)
+    if mid[-1] == first[-1] + B // 2:  # no middle clipped: a strided slice, cheaper than a gather
+        mid = slice(B // 2, int(mid[-1]) + 1, B)
+    return _Blocks(count=first.size, mid=mid, padded=first.size * B > S - 1, ends=np.arange(B + 1))
 
 
 def _finite_or_none(v: float) -> float | None:

@@ -5,7 +5,11 @@ randomness from the caller's ``numpy.random.Generator``.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
+
+from .pso import move_swarm
 
 __all__ = [
     "LogisticMap", "ChaoticSchedule", "linear_schedule", "mcpso_r", "mcpso_velocity",
@@ -144,8 +148,6 @@ def mcpso_step(t, rng, x, v, pbest, pbest_f, it: int, *, sched, w_max: float, w_
     """One MCPSO iteration on the whole swarm: Eqs 9-12 coefficients, Eq 22 velocity,
     Eq 23 move (clamped to the bounds), evaluation through the tracker ``t``, and the
     personal-best update (in place). Returns the new (x, v, f)."""
-    from .pso import move_swarm
-
     w = linear_schedule(w_max, w_min, it, max_iter)
     c = sched(it)
     g = pbest[np.argmin(pbest_f)]
@@ -181,6 +183,11 @@ def selection_probabilities(costs: np.ndarray, pressure: float) -> np.ndarray:
     """
     c = np.asarray(costs, dtype=float)
     finite = np.isfinite(c)
+    if finite.all():  # the common case, without the masks (same values)
+        lo, hi = c.min(), c.max()
+        span = hi - lo
+        p = np.exp(-pressure * ((c - lo) / span)) if span > 0 else np.ones(c.shape)
+        return p / p.sum()
     if not finite.any():
         return np.full(c.shape, 1.0 / c.size)
     lo, hi = c[finite].min(), c[finite].max()
@@ -209,7 +216,8 @@ def arithmetic_crossover(rng: np.random.Generator, p1: np.ndarray, p2: np.ndarra
     """
     shape = p1.shape if per_gene else (p1.shape[0], 1)
     a = rng.uniform(-extension, 1.0 + extension, size=shape)
-    return a * p1 + (1.0 - a) * p2, a * p2 + (1.0 - a) * p1
+    b = 1.0 - a
+    return a * p1 + b * p2, a * p2 + b * p1
 
 
 def gaussian_mutation(rng: np.random.Generator, x: np.ndarray, sigma: np.ndarray, rate: float) -> np.ndarray:
@@ -219,7 +227,7 @@ def gaussian_mutation(rng: np.random.Generator, x: np.ndarray, sigma: np.ndarray
     (at least one gene), chosen by ranking a uniform random matrix.
     """
     n, d = x.shape
-    k = min(max(int(np.ceil(rate * d)), 1), d)
+    k = min(max(math.ceil(rate * d), 1), d)
     ranks = np.argsort(rng.random((n, d)), axis=1)
     mask = np.zeros((n, d), dtype=bool)
     mask[np.arange(n)[:, None], ranks[:, :k]] = True  # put_along_axis, less overhead

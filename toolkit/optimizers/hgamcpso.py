@@ -108,21 +108,21 @@ def minimize_hgamcpso(cost, bounds, *, pop_size: int = 50, max_iter: int = 100, 
     sigma = sigma_frac * (hi - lo)
 
     def merge(x, v, f, pbest, pbest_f, children, fc):
-        """Step 3: the worst half (x ranked by f) and the children pooled, the best h kept."""
+        """Step 3: the worst half (x ranked by f) and the children pooled, the best h kept.
+
+        The worst half is sorted (``rank``) and the sort is stable, so the members it
+        keeps are its first ones: the children that enter (best first) take its last
+        slots, in rank order (the same slots as testing which members were displaced)."""
         pool_f = np.concatenate([f[n_elite:], fc])
         keep = np.argsort(pool_f, kind="stable")[:h]
         entering = keep[keep >= h] - h                   # indices into children
         if entering.size:
-            # displaced slots (absolute, ascending): those of the worst half not kept
-            # (a mask; np.setdiff1d's sort-based set logic cost 10x more here)
-            displaced = np.ones(h, dtype=bool)
-            displaced[keep[keep < h]] = False
-            slots = np.flatnonzero(displaced) + n_elite
+            slots = slice(pop_size - entering.size, pop_size)
             x[slots], f[slots] = children[entering], fc[entering]
             v[slots] = 0.0
-            better = fc[entering] < pbest_f[slots]
-            ps = slots[better]
-            pbest[ps], pbest_f[ps] = children[entering[better]], fc[entering[better]]
+            x_in, f_in, pb, pb_f = x[slots], f[slots], pbest[slots], pbest_f[slots]  # views
+            better = f_in < pb_f
+            pb[better], pb_f[better] = x_in[better], f_in[better]
 
     def rank(x, v, f, pbest, pbest_f):
         order = np.argsort(f, kind="stable")
@@ -136,12 +136,12 @@ def minimize_hgamcpso(cost, bounds, *, pop_size: int = 50, max_iter: int = 100, 
         x, v, f, pbest, pbest_f = initial_swarm(t, init, rng, lo, hi, pop_size)
         if t.end_iteration():
             return
+        move = dict(sched=sched, w_max=w_max, w_min=w_min, max_iter=max_iter, r_mode=r_mode,
+                    r_const=r_const, v_max=v_max, lo=lo, hi=hi)
         for it in range(1, max_iter + 1):
             # 1. rank; the first n_elite are the best half
             x, v, f, pbest, pbest_f = rank(x, v, f, pbest, pbest_f)
             children = offspring(x, f) if n_cross + n_mut else x[:0]
-            move = dict(sched=sched, w_max=w_max, w_min=w_min, max_iter=max_iter, r_mode=r_mode,
-                        r_const=r_const, v_max=v_max, lo=lo, hi=hi)
             if sequential:
                 # 2. GA step evaluated, 3. merge, 4. MCPSO step evaluated, 5. bests
                 if len(children):
