@@ -132,14 +132,14 @@ class PathCost:
 
     def out_of_box(self, xy: np.ndarray) -> np.ndarray:
         """Largest excursion outside the bounds over the bounds' diagonal, (P,)."""
-        px, py = xy[0], xy[1]
-        return self._out_of_box(px.min(axis=1), px.max(axis=1), py.min(axis=1), py.max(axis=1))
+        return self._box_excess(np.minimum.reduce(xy, axis=2), np.maximum.reduce(xy, axis=2))
 
-    def _out_of_box(self, x_lo, x_hi, y_lo, y_hi) -> np.ndarray:
-        """:meth:`out_of_box` from the paths' extreme coordinates, each (P,)."""
-        xmin, xmax, ymin, ymax = self.scenario.bounds_m
-        out = np.maximum(np.maximum(xmin - x_lo, x_hi - xmax), np.maximum(ymin - y_lo, y_hi - ymax))
-        return np.maximum(out, 0.0) / self._circles.diag_m
+    def _box_excess(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """:meth:`out_of_box` from the paths' extreme coordinates, lo and hi (2, P): x and y rows."""
+        tab = self._circles
+        out = np.maximum(tab.box_lo_m - lo, hi - tab.box_hi_m)  # (2, P): x and y excursions
+        out = np.maximum(out[0], out[1])
+        return np.maximum(out, 0.0) / tab.diag_m
 
     def violation(self, xy: np.ndarray) -> np.ndarray:
         """Worst relative violation (P,) of paths in the (2, P, S) layout; 0 when feasible.
@@ -212,8 +212,8 @@ class PathCost:
         """:meth:`violations` of the circles and the bounds alone."""
         tab = self._circles
         px, py = xy[0], xy[1]
-        ext = px.min(axis=1), px.max(axis=1), py.min(axis=1), py.max(axis=1)  # (P,) each
-        out = self._out_of_box(*ext)
+        lo, hi = np.minimum.reduce(xy, axis=2), np.maximum.reduce(xy, axis=2)  # (2, P): x, y extremes
+        out = self._box_excess(lo, hi)
         out_m = out * tab.diag_m
         if not tab.n_obstacles:
             return out, out_m
@@ -230,11 +230,12 @@ class PathCost:
         # with margins far above float32 rounding (rel. 1e-4, abs. 1e-5 of the
         # coordinates' scale), so they never drop s*; a kept segment that is not s*
         # changes no max, so the depths are those of all segments, bit for bit. The
-        # distances that decide are exact float64.
-        quarter_h2 = 0.25 * segments[0].max(axis=1)  # (P,)
+        # distances that decide are exact float64. (x, y) pairs go through a step as
+        # one (2, ...) array where that saves numpy calls (same arithmetic).
+        quarter_h2 = 0.25 * np.maximum.reduce(segments[0], axis=1)  # (P,)
         # |c|^2 + |p|^2 bounds, from the extremes (NaN propagates, as over all samples)
-        scale2 = (tab.center_abs2 + float(np.maximum(-ext[0], ext[1]).max()) ** 2
-                  + float(np.maximum(-ext[2], ext[3]).max()) ** 2)
+        reach_xy = np.maximum.reduce(np.maximum(-lo, hi), axis=1)  # (2,)
+        scale2 = tab.center_abs2 + float(reach_xy[0]) ** 2 + float(reach_xy[1]) ** 2
         scale = np.sqrt(scale2)
         # 1. Blocks of B segments: every end in a block is within the block's arc length
         # on either side of its middle sample (reach), so a block whose middle sample is
@@ -252,42 +253,51 @@ class PathCost:
         reach = np.maximum(arc[:, 0::2], arc[:, 1::2])  # (P, blocks)
         reach = (reach * (1.0 + 1e-4) + 1e-5 * scale).astype(np.float32)
         # middle samples flat, (P blocks,), against (K, 1) centres: long inner loops
-        xm, ym = (v[:, blocks.mid].astype(np.float32).reshape(-1) for v in (px, py))
-        dm = np.sqrt((xm - tab.cx32_m) ** 2 + (ym - tab.cy32_m) ** 2)  # (K, P blocks)
+        xm = px[:, blocks.mid].astype(np.float32).reshape(-1)
+        ym = py[:, blocks.mid].astype(np.float32).reshape(-1)
+        dm = np.subtract(xm, tab.cx32_m[:, None])  # (K, P blocks)
+        np.square(dm, out=dm)
+        dm += np.square(np.subtract(ym, tab.cy32_m[:, None]))
+        np.sqrt(dm, out=dm)
         # the minimum over each candidate's blocks: reduceat, 2x cheaper than a min over a short last axis
         dm_min = np.minimum.reduceat(dm.reshape(-1), _group_starts(K * P, blocks.count)).reshape(K, P)
-        dm = dm.reshape(K, P, blocks.count)
         near = np.minimum(tab.radii_col_m, dm_min * (1.0 + 1e-4) + 1e-5 * scale)  # (K, P)
         wide = np.sqrt((near**2 + quarter_h2) * (1.0 + 1e-4) + 1e-5 * scale2) * (1.0 + 1e-4) + 1e-5 * scale
-        kept = np.flatnonzero(dm < wide.astype(np.float32)[..., None] + reach)  # (k, p)-major
-        kp, b_idx = np.divmod(kept, blocks.count)  # kp = k P + p
+        kept = dm.reshape(K, P, blocks.count) < wide.astype(np.float32)[..., None] + reach
+        kp, b_idx = np.divmod(kept.reshape(-1).nonzero()[0], blocks.count)  # (k, p)-major; kp = k P + p
         k_idx, p_idx = np.divmod(kp, P)
         depth_m = np.zeros(P * K)  # deepest penetration of each (candidate, obstacle)
         if p_idx.size:
             # 2. The ends of the kept blocks, (n, B + 1), and their segments, (n, B); a
             # short last block repeats its last end and segment (harmless in a max).
-            j = b_idx[:, None] * B + blocks.ends
+            flat = xy.reshape(2, P * S)
+            first = p_idx * S + b_idx * B  # flat index of each kept block's first sample
+            i = first[:, None] + blocks.ends
             if blocks.padded:
-                j = np.minimum(j, S - 1)
-            i = p_idx[:, None] * S + j
-            fx, fy = px.reshape(-1), py.reshape(-1)
-            d2 = ((fx[i].astype(np.float32) - tab.cx32_m[k_idx]) ** 2
-                  + (fy[i].astype(np.float32) - tab.cy32_m[k_idx]) ** 2)
-            new = np.concatenate(([True], kp[1:] != kp[:-1]))  # first row of each (k, p)
-            group = np.cumsum(new) - 1
-            nearest2 = np.minimum.reduceat(d2.reshape(-1), np.flatnonzero(new) * (B + 1))  # D^2 per (k, p)
+                i = np.minimum(i, (p_idx * S + (S - 1))[:, None])
+            d2 = flat.take(i, axis=1).astype(np.float32)  # (2, n, B + 1)
+            d2 -= tab.centers32_m.take(k_idx, axis=1)[..., None]
+            np.square(d2, out=d2)
+            d2 = d2[0] + d2[1]
+            new = np.empty(kp.size, dtype=bool)  # first row of each (k, p)
+            new[0] = True
+            np.not_equal(kp[1:], kp[:-1], out=new[1:])
+            group = new.cumsum() - 1
+            nearest2 = np.minimum.reduceat(d2.reshape(-1), new.nonzero()[0] * (B + 1))  # D^2 per (k, p)
             thr = np.minimum(tab.radii2_m[k_idx], nearest2[group] * (1.0 + 1e-4) + 1e-5 * scale2) + quarter_h2[p_idx]
             hit = d2 < (thr * (1.0 + 1e-4) + 1e-5 * scale2)[:, None]
-            # flatnonzero + divmod: the (row, column) pairs of np.nonzero, 3x cheaper here
-            r, col = np.divmod(np.flatnonzero(hit[:, :-1] | hit[:, 1:]), B)
+            # flat nonzero + divmod: the (row, column) pairs of np.nonzero, 3x cheaper here
+            r, col = np.divmod((hit[:, :-1] | hit[:, 1:]).reshape(-1).nonzero()[0], B)
             if r.size:
                 k_idx, p_idx = k_idx[r], p_idx[r]
-                a = p_idx * S + np.minimum(j[r, col], S - 2) if blocks.padded else i[r, col]
-                b = a + 1
-                d = _segment_distance_pairs(fx[a], fy[a], fx[b], fy[b], tab.cx_m[k_idx], tab.cy_m[k_idx])
+                a = first[r] + col  # flat index of the segment's first end
+                if blocks.padded:
+                    a = np.minimum(a, p_idx * S + (S - 2))
+                d = _segment_distance_stacked(flat.take(a, axis=1), flat.take(a + 1, axis=1),
+                                              tab.centers_m.take(k_idx, axis=1))
                 np.maximum.at(depth_m, p_idx * K + k_idx, np.maximum(R[k_idx] - d, 0.0))
         depth_m = depth_m.reshape(P, K)
-        worst = (depth_m / R).max(axis=1)
+        worst = np.maximum.reduce(depth_m / R, axis=1)
         return np.maximum(worst, out), depth_m.sum(axis=1) + out_m
 
     def mean_violation(self, xy: np.ndarray) -> np.ndarray:
@@ -498,15 +508,18 @@ class PlanResult:
         return out
 
 
-def _segment_distance_pairs(ax, ay, bx, by, cx, cy) -> np.ndarray:
-    """Distance from segment [a_i, b_i] to point c_i, element by element (1-D arrays, m)."""
-    dx, dy = bx - ax, by - ay
-    wx, wy = cx - ax, cy - ay
-    dd = dx * dx + dy * dy
-    t = (wx * dx + wy * dy) / np.where(dd > 0, dd, 1.0)
+def _segment_distance_stacked(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Distance from segment [a_i, b_i] to point c_i, element by element, (n,) m; each
+    argument (2, n), x and y rows (one numpy call per step for both coordinates)."""
+    d, w = b - a, c - a
+    dd = d * d
+    dd = dd[0] + dd[1]  # dx dx + dy dy
+    wd = w * d
+    t = (wd[0] + wd[1]) / np.where(dd > 0, dd, 1.0)
     np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)  # np.clip's values, less overhead
-    ex, ey = wx - t * dx, wy - t * dy
-    return np.sqrt(ex * ex + ey * ey)
+    e = w - t * d
+    np.multiply(e, e, out=e)
+    return np.sqrt(e[0] + e[1])
 
 
 @dataclass(frozen=True)
@@ -516,23 +529,27 @@ class _CircleTables:
 
     n_obstacles: int
     diag_m: float  # the bounds' diagonal
+    box_lo_m: np.ndarray  # (2, 1): xmin, ymin
+    box_hi_m: np.ndarray  # (2, 1): xmax, ymax
     radii_m: np.ndarray  # (K,) inflated radii
     radii_col_m: np.ndarray  # (K, 1)
     radii2_m: np.ndarray  # (K,) squared
-    cx_m: np.ndarray  # (K,) centre x
-    cy_m: np.ndarray  # (K,) centre y
-    cx32_m: np.ndarray  # (K, 1) float32 centre x
-    cy32_m: np.ndarray  # (K, 1) float32 centre y
+    centers_m: np.ndarray  # (2, K): x and y rows
+    centers32_m: np.ndarray  # (2, K) float32
+    cx32_m: np.ndarray  # (K,) float32 centre x
+    cy32_m: np.ndarray  # (K,) float32 centre y
     center_abs2: float  # largest |centre coordinate|, squared (0 without obstacles)
 
     @classmethod
     def of(cls, s: Scenario) -> "_CircleTables":
         xmin, xmax, ymin, ymax = s.bounds_m
         R, c = s.inflated_radii_m, s.centers_m
-        c32 = c.astype(np.float32)
+        c2 = np.ascontiguousarray(c.T)
+        c32 = c2.astype(np.float32)
         return cls(n_obstacles=len(s.obstacles), diag_m=float(np.hypot(xmax - xmin, ymax - ymin)),
-                   radii_m=R, radii_col_m=R[:, None], radii2_m=R**2, cx_m=c[:, 0].copy(), cy_m=c[:, 1].copy(),
-                   cx32_m=c32[:, 0, None], cy32_m=c32[:, 1, None],
+                   box_lo_m=np.array([[xmin], [ymin]]), box_hi_m=np.array([[xmax], [ymax]]),
+                   radii_m=R, radii_col_m=R[:, None], radii2_m=R**2, centers_m=c2, centers32_m=c32,
+                   cx32_m=c32[0].copy(), cy32_m=c32[1].copy(),
                    center_abs2=float(np.abs(c).max()) ** 2 if len(s.obstacles) else 0.0)
 
 
