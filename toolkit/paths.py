@@ -68,7 +68,7 @@ def spline_paths(start_m, goal_m, control_points_m: np.ndarray, n_samples: int =
     dy = y[:, 1:] - y[:, :-1]  # np.diff(y, axis=1), once and without its overhead
     chord = np.sqrt(dy[..., 0] ** 2 + dy[..., 1] ** 2)  # (P, m-1); the same sum as over the last axis
     # Coincident nodes would make a zero-length interval: give each a small floor.
-    total = chord.sum(axis=1, keepdims=True)
+    total = np.add.reduce(chord, axis=1, keepdims=True)  # chord.sum, less overhead
     h = np.maximum(chord, 1e-6 * np.maximum(total, 1e-12))
 
     slope = dy / h[..., None]  # (P, m-1, 2)
@@ -93,8 +93,11 @@ def spline_paths(start_m, goal_m, control_points_m: np.ndarray, n_samples: int =
     # S(a) = y_i + a c1 + a^2 c2 + a^3 c3, a = f h_i: fold the powers of h_i in
     # built in the (2, P, m-1, 4) layout the product wants, without a stack and a copy
     coef = np.empty((2, P, m - 1, 4))
-    for j, term in enumerate((y[:, :-1], c1 * hh, 0.5 * M[:, :-1] * hh**2, c3 * hh**3)):
-        coef[..., j] = term.transpose(2, 0, 1)
+    terms = coef.transpose(1, 2, 0, 3)  # (P, m-1, 2, 4) view: the products write in place
+    terms[..., 0] = y[:, :-1]
+    np.multiply(c1, hh, out=terms[..., 1])
+    np.multiply(0.5 * M[:, :-1], hh**2, out=terms[..., 2])
+    np.multiply(c3, hh**3, out=terms[..., 3])
     body = coef.reshape(-1, 4) @ _power_basis(q)  # (2*P*(m-1), q)
     n_samples = (m - 1) * q + 1
     xy = np.empty((2, P, n_samples))

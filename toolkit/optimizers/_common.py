@@ -184,7 +184,7 @@ def selection_probabilities(costs: np.ndarray, pressure: float) -> np.ndarray:
     c = np.asarray(costs, dtype=float)
     finite = np.isfinite(c)
     if finite.all():  # the common case, without the masks (same values)
-        lo, hi = c.min(), c.max()
+        lo, hi = np.minimum.reduce(c), np.maximum.reduce(c)
         span = hi - lo
         p = np.exp(-pressure * ((c - lo) / span)) if span > 0 else np.ones(c.shape)
         return p / p.sum()
@@ -202,8 +202,8 @@ def selection_probabilities(costs: np.ndarray, pressure: float) -> np.ndarray:
 
 def roulette(rng: np.random.Generator, probs: np.ndarray, n: int) -> np.ndarray:
     """``n`` indices drawn with replacement with probabilities ``probs`` (inverse CDF)."""
-    cdf = np.cumsum(probs)
-    idx = np.searchsorted(cdf, rng.random(n) * cdf[-1], side="right")
+    cdf = np.add.accumulate(probs)  # np.cumsum's values, less overhead
+    idx = cdf.searchsorted(rng.random(n) * cdf[-1], side="right")
     return np.minimum(idx, len(probs) - 1)
 
 
@@ -229,8 +229,9 @@ def gaussian_mutation(rng: np.random.Generator, x: np.ndarray, sigma: np.ndarray
     n, d = x.shape
     k = min(max(math.ceil(rate * d), 1), d)
     ranks = np.argsort(rng.random((n, d)), axis=1)
-    mask = np.zeros((n, d), dtype=bool)
-    mask[np.arange(n)[:, None], ranks[:, :k]] = True  # put_along_axis, less overhead
+    # gene j is mutated when it is among its row's k first: its place in the row's
+    # permutation (the inverse permutation, one more argsort) is below k
+    mask = ranks.argsort(axis=1) < k
     return x + mask * (sigma * rng.standard_normal((n, d)))
 
 
