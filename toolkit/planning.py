@@ -259,8 +259,9 @@ class PathCost:
         np.square(dm, out=dm)
         dm += np.square(np.subtract(ym, tab.cy32_m[:, None]))
         np.sqrt(dm, out=dm)
-        # the minimum over each candidate's blocks: reduceat, 2x cheaper than a min over a short last axis
-        dm_min = np.minimum.reduceat(dm.reshape(-1), _group_starts(K * P, blocks.count)).reshape(K, P)
+        # the minimum over each candidate's blocks: over the first axis of a transposed copy,
+        # 2x cheaper than reduceat and 4x cheaper than a minimum over a short last axis
+        dm_min = np.minimum.reduce(dm.reshape(K * P, blocks.count).T.copy(), axis=0).reshape(K, P)
         near = np.minimum(tab.radii_col_m, dm_min * (1.0 + 1e-4) + 1e-5 * scale)  # (K, P)
         wide = np.sqrt((near**2 + quarter_h2) * (1.0 + 1e-4) + 1e-5 * scale2) * (1.0 + 1e-4) + 1e-5 * scale
         kept = dm.reshape(K, P, blocks.count) < wide.astype(np.float32)[..., None] + reach
@@ -268,26 +269,28 @@ class PathCost:
         k_idx, p_idx = np.divmod(kp, P)
         depth_m = np.zeros(P * K)  # deepest penetration of each (candidate, obstacle)
         if p_idx.size:
-            # 2. The ends of the kept blocks, (n, B + 1), and their segments, (n, B); a
+            # 2. The ends of the kept blocks, (B + 1, n) (ends on the first axis: the
+            # reductions over them run long inner loops), and their segments, (B, n); a
             # short last block repeats its last end and segment (harmless in a max).
             flat = xy.reshape(2, P * S)
             first = p_idx * S + b_idx * B  # flat index of each kept block's first sample
-            i = first[:, None] + blocks.ends
+            i = first + blocks.ends
             if blocks.padded:
-                i = np.minimum(i, (p_idx * S + (S - 1))[:, None])
-            d2 = flat.take(i, axis=1).astype(np.float32)  # (2, n, B + 1)
-            d2 -= tab.centers32_m.take(k_idx, axis=1)[..., None]
+                i = np.minimum(i, p_idx * S + (S - 1))
+            d2 = flat.take(i, axis=1).astype(np.float32)  # (2, B + 1, n)
+            d2 -= tab.centers32_m.take(k_idx, axis=1)[:, None]
             np.square(d2, out=d2)
             d2 = d2[0] + d2[1]
-            new = np.empty(kp.size, dtype=bool)  # first row of each (k, p)
+            new = np.empty(kp.size, dtype=bool)  # first block of each (k, p)
             new[0] = True
             np.not_equal(kp[1:], kp[:-1], out=new[1:])
             group = new.cumsum() - 1
-            nearest2 = np.minimum.reduceat(d2.reshape(-1), new.nonzero()[0] * (B + 1))  # D^2 per (k, p)
+            nearest2 = np.minimum.reduceat(np.minimum.reduce(d2, axis=0), new.nonzero()[0])  # D^2 per (k, p)
             thr = np.minimum(tab.radii2_m[k_idx], nearest2[group] * (1.0 + 1e-4) + 1e-5 * scale2) + quarter_h2[p_idx]
-            hit = d2 < (thr * (1.0 + 1e-4) + 1e-5 * scale2)[:, None]
-            # flat nonzero + divmod: the (row, column) pairs of np.nonzero, 3x cheaper here
-            r, col = np.divmod((hit[:, :-1] | hit[:, 1:]).reshape(-1).nonzero()[0], B)
+            hit = d2 < thr * (1.0 + 1e-4) + 1e-5 * scale2
+            # flat nonzero + divmod: the (column, block) pairs of np.nonzero, 3x cheaper here;
+            # their order does not matter (the depth is a maximum)
+            col, r = np.divmod((hit[:-1] | hit[1:]).reshape(-1).nonzero()[0], kp.size)
             if r.size:
                 k_idx, p_idx = k_idx[r], p_idx[r]
                 a = first[r] + col  # flat index of the segment's first end
@@ -560,15 +563,7 @@ class _Blocks:
     count: int
     mid: slice | np.ndarray  # middle sample of each block
     padded: bool  # the last block is short
-    ends: np.ndarray  # 0 .. B: the ends of a block's segments, from its first sample
-
-
-@lru_cache(maxsize=64)
-def _group_starts(n_groups: int, size: int) -> np.ndarray:
-    """0, size, 2 size, ...: the starts of ``n_groups`` consecutive groups (reduceat indices)."""
-    starts = np.arange(0, n_groups * size, size)
-    starts.flags.writeable = False
-    return starts
+    ends: np.ndarray  # (B + 1, 1): 0 .. B, the ends of a block's segments from its first sample
 
 
 @lru_cache(maxsize=16)
@@ -578,7 +573,7 @@ def _block_layout(S: int) -> _Blocks:
     mid = np.minimum(first + B // 2, S - 1)
     if mid[-1] == first[-1] + B // 2:  # no middle clipped: a strided slice, cheaper than a gather
         mid = slice(B // 2, int(mid[-1]) + 1, B)
-    return _Blocks(count=first.size, mid=mid, padded=first.size * B > S - 1, ends=np.arange(B + 1))
+    return _Blocks(count=first.size, mid=mid, padded=first.size * B > S - 1, ends=np.arange(B + 1)[:, None])
 
 
 def _finite_or_none(v: float) -> float | None:
