@@ -281,12 +281,9 @@ class PathCost:
             d2 -= tab.centers32_m.take(k_idx, axis=1)[:, None]
             np.square(d2, out=d2)
             d2 = d2[0] + d2[1]
-            new = np.empty(kp.size, dtype=bool)  # first block of each (k, p)
-            new[0] = True
-            np.not_equal(kp[1:], kp[:-1], out=new[1:])
-            group = new.cumsum() - 1
-            nearest2 = np.minimum.reduceat(np.minimum.reduce(d2, axis=0), new.nonzero()[0])  # D^2 per (k, p)
-            thr = np.minimum(tab.radii2_m[k_idx], nearest2[group] * (1.0 + 1e-4) + 1e-5 * scale2) + quarter_h2[p_idx]
+            nearest2 = np.full(K * P, np.inf, dtype=np.float32)  # D^2 per (k, p): a minimum, any order
+            np.minimum.at(nearest2, kp, np.minimum.reduce(d2, axis=0))
+            thr = np.minimum(tab.radii2_m[k_idx], nearest2[kp] * (1.0 + 1e-4) + 1e-5 * scale2) + quarter_h2[p_idx]
             hit = d2 < thr * (1.0 + 1e-4) + 1e-5 * scale2
             # flat nonzero + divmod: the (column, block) pairs of np.nonzero, 3x cheaper here;
             # their order does not matter (the depth is a maximum)
