@@ -141,7 +141,7 @@ class Tracker:
         f = np.asarray(self._cost(X), dtype=float).reshape(n)
         f = np.where(np.isnan(f), np.inf, f)  # a NaN must never win a comparison
         self.evaluations += n
-        k = int(np.argmin(f))
+        k = int(f.argmin())
         if f[k] < self.best_cost or self.best_x is None:
             self.best_cost = float(f[k])
             self.best_x = X[k].copy()
