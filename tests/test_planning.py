@@ -24,6 +24,37 @@ def test_population_cost_equals_per_candidate_loop(paper_file):
         assert np.allclose(c2(X), [c2(x[None])[0] for x in X], rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("n_points, n_samples", [(4, 200), (2, 101), (5, 333)])
+def test_penalty_depths_equal_a_brute_force_over_every_segment(n_points, n_samples):
+    # The cost filters segments before its exact distances; the test's own distance of every
+    # segment to every obstacle must give the same penetration (a dropped nearest segment
+    # would give a shallower one) and the same feasibility. 101 and 333 samples leave a
+    # short last block of the filter.
+    from independent_clearance import _segment_point_distance
+
+    rng = np.random.default_rng(n_samples)
+    centers, radii, clearance = rng.uniform(1.0, 9.0, (8, 2)), rng.uniform(0.15, 0.5, 8), 0.1
+    s = scenario_from_dict({"bounds": {"x": [0, 10], "y": [0, 10]}, "start": [0.5, 0.5], "goal": [9.5, 9.5],
+                            "clearance": clearance, "obstacles": [{"center": c.tolist(), "radius": float(r)}
+                                                                  for c, r in zip(centers, radii)]})
+    cost = PathCost(s, n_points=n_points, n_samples=n_samples)
+    X = rng.uniform(0.5, 9.5, (200, 2 * n_points))
+    X[:40, :2] = centers[rng.integers(0, 8, 40)] + rng.normal(0, 0.3, (40, 2))  # into and near obstacles
+    f, length, feasible = cost.evaluate(X)
+    penetration = (f - length) / cost.beta
+    expected = []
+    for path in cost.paths(X):
+        a, b = path[:-1], path[1:]
+        depth = [max(r + clearance - _segment_point_distance(a, b, np.broadcast_to(c, a.shape)).min(), 0.0)
+                 for c, r in zip(centers, radii)]
+        outside = max(0.0, (-path).max(), (path - 10.0).max())
+        expected.append(sum(depth) + outside)
+    expected = np.array(expected)
+    assert (expected > 0).any() and (expected == 0).any()
+    assert np.allclose(penetration, expected, rtol=0, atol=1e-9)
+    assert np.array_equal(feasible, expected == 0)
+
+
 @pytest.mark.parametrize("formulation", ["penalty", "deb", "paper"])
 def test_feasible_flag_agrees_with_certify(paper_file, formulation):
     s = load_scenario(paper_file)

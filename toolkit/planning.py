@@ -265,7 +265,7 @@ class PathCost:
         near = np.minimum(tab.radii_col_m, dm_min * (1.0 + 1e-4) + 1e-5 * scale)  # (K, P)
         wide = np.sqrt((near**2 + quarter_h2) * (1.0 + 1e-4) + 1e-5 * scale2) * (1.0 + 1e-4) + 1e-5 * scale
         kept = dm.reshape(K, P, blocks.count) < wide.astype(np.float32)[..., None] + reach
-        kp, b_idx = np.divmod(kept.reshape(-1).nonzero()[0], blocks.count)  # (k, p)-major; kp = k P + p
+        kp, b_idx = np.divmod(kept.reshape(-1).nonzero()[0], blocks.count)  # kp = k P + p
         k_idx, p_idx = np.divmod(kp, P)
         depth_m = np.zeros(P * K)  # deepest penetration of each (candidate, obstacle)
         if p_idx.size:
@@ -565,12 +565,17 @@ class _Blocks:
 
 @lru_cache(maxsize=16)
 def _block_layout(S: int) -> _Blocks:
+    """:class:`_Blocks` for paths of S samples (cached)."""
     B = _BLOCK
     first = np.arange(0, S - 1, B)
     mid = np.minimum(first + B // 2, S - 1)
     if mid[-1] == first[-1] + B // 2:  # no middle clipped: a strided slice, cheaper than a gather
         mid = slice(B // 2, int(mid[-1]) + 1, B)
-    return _Blocks(count=first.size, mid=mid, padded=first.size * B > S - 1, ends=np.arange(B + 1)[:, None])
+    else:
+        mid.flags.writeable = False  # cached: shared by every call
+    ends = np.arange(B + 1)[:, None]
+    ends.flags.writeable = False
+    return _Blocks(count=first.size, mid=mid, padded=first.size * B > S - 1, ends=ends)
 
 
 def _finite_or_none(v: float) -> float | None:
