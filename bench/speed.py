@@ -2,7 +2,8 @@
 
 Prints, in one process:
 1. wall time of one run of each algorithm, 50 particles x 100 iterations, on the
-   bundled paper scenario (median of --repeat runs, seeds 0..repeat-1);
+   bundled paper scenario (median of --repeat runs, seeds 0..repeat-1, the variants
+   run round robin seed by seed) and its ratio to GA's run of the same seed;
 2. the population cost evaluated on a (P, 2n) array against the same cost
    evaluated particle by particle in a Python loop, same candidates, same process;
    and against a compiled C reference of the same arithmetic (bench/cost_ref.c, gcc
@@ -125,14 +126,20 @@ def main() -> None:
     plan(scen, "pso", seed=0, pop_size=10, max_iter=5)  # warm-up (imports, caches)
     rows = []
     variants = [(alg, alg, {}) for alg in ALGORITHMS] + [("hgamcpso one-call", "hgamcpso", {"sequential": False})]
-    for label, alg, kw in variants:
-        runs = [plan(scen, alg, seed=k, pop_size=50, max_iter=100, **kw) for k in range(args.repeat)]
-        t = statistics.median(r.wall_time_s for r in runs)
-        evals = runs[0].optimizer.evaluations
-        rows.append([label, f"{t:.3f}", evals, f"{t / evals * 1e6:.1f}", "yes" if t < 0.1 else "no",
-                     f"{sum(r.valid for r in runs)}/{len(runs)}"])
-    print("1. one run, wall time (target < 0.1 s)")
-    print(table(["algorithm", "wall_s", "evaluations", "us_per_eval", "under_0.1s", "valid"], rows))
+    # round robin over the variants, seed by seed, so that a change of the machine's load
+    # falls on every variant alike (the ratio to GA compares runs of the same round)
+    runs = {label: [] for label, _, _ in variants}
+    for k in range(args.repeat):
+        for label, alg, kw in variants:
+            runs[label].append(plan(scen, alg, seed=k, pop_size=50, max_iter=100, **kw))
+    for label, _, _ in variants:
+        t = statistics.median(r.wall_time_s for r in runs[label])
+        to_ga = statistics.median(r.wall_time_s / g.wall_time_s for r, g in zip(runs[label], runs["ga"]))
+        evals = runs[label][0].optimizer.evaluations
+        rows.append([label, f"{t:.3f}", f"{to_ga:.2f}", evals, f"{t / evals * 1e6:.1f}", "yes" if t < 0.1 else "no",
+                     f"{sum(r.valid for r in runs[label])}/{len(runs[label])}"])
+    print("1. one run, wall time (target < 0.1 s); ratio_to_ga: median over seeds of the wall time over GA's")
+    print(table(["algorithm", "wall_s", "ratio_to_ga", "evaluations", "us_per_eval", "under_0.1s", "valid"], rows))
 
     cost = PathCost(scen, n_points=4)
     lo, hi = np.array(cost.bounds).T
