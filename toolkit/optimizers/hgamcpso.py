@@ -33,7 +33,7 @@ the children (step 2, same operators and draws), move the whole swarm (step 4, s
 draws), score the moved swarm and the children together, then merge the children
 into the *moved* swarm's worst half (step 3, same rule), so a child enters the swarm
 one move later than in Fig. 6. Measured (paper scene, 50 x 100, both orders
-interleaved in one process): 0.84x the wall time of the two-call order; over 20 seeds
+interleaved in one process): 0.84-0.90x the wall time of the two-call order; over 20 seeds
 its median path there was shorter (7.08 vs 7.48 m) but on 4-D Rosenbrock its median
 cost was 4x higher and 2 of 20 seeds stayed above the d = 4 local minimum (0 of 20
 two-call), so the paper's order stays the default.
