@@ -68,9 +68,10 @@ def spline_paths(start_m, goal_m, control_points_m: np.ndarray, n_samples: int =
     dy = y[:, 1:] - y[:, :-1]  # np.diff(y, axis=1), once and without its overhead
     chord = np.sqrt(dy[..., 0] ** 2 + dy[..., 1] ** 2)  # (P, m-1); the same sum as over the last axis
     # Coincident nodes would make a zero-length interval: give each a small floor.
-    total = chord.sum(axis=1, keepdims=True)
+    total = np.add.reduce(chord, axis=1, keepdims=True)  # chord.sum, less overhead
     h = np.maximum(chord, 1e-6 * np.maximum(total, 1e-12))
 
+    slope = dy / h[..., None]  # (P, m-1, 2)
     M = np.zeros((P, m, 2))  # second derivatives, zero at both ends (natural spline)
     if m > 2:
         k = m - 2
@@ -79,7 +80,6 @@ def spline_paths(start_m, goal_m, control_points_m: np.ndarray, n_samples: int =
         flat[:, :: k + 1] = 2.0 * (h[:, :-1] + h[:, 1:])
         flat[:, k :: k + 1] = h[:, 1:-1]  # sub-diagonal
         flat[:, 1 :: k + 1] = h[:, 1:-1]  # super-diagonal
-        slope = dy / h[..., None]  # (P, m-1, 2)
         rhs = 6.0 * (slope[:, 1:] - slope[:, :-1])  # (P, k, 2)
         M[:, 1:-1] = np.linalg.solve(A, rhs)
 
@@ -88,13 +88,16 @@ def spline_paths(start_m, goal_m, control_points_m: np.ndarray, n_samples: int =
     # product of per-interval power-form coefficients with [1, f, f^2, f^3].
     q = samples_per_interval(n, n_samples)
     hh = h[..., None]
-    c1 = dy / hh - hh * (2.0 * M[:, :-1] + M[:, 1:]) / 6.0
+    c1 = slope - hh * (2.0 * M[:, :-1] + M[:, 1:]) / 6.0  # slope = dy / hh
     c3 = (M[:, 1:] - M[:, :-1]) / (6.0 * hh)
     # S(a) = y_i + a c1 + a^2 c2 + a^3 c3, a = f h_i: fold the powers of h_i in
     # built in the (2, P, m-1, 4) layout the product wants, without a stack and a copy
     coef = np.empty((2, P, m - 1, 4))
-    for j, term in enumerate((y[:, :-1], c1 * hh, 0.5 * M[:, :-1] * hh**2, c3 * hh**3)):
-        coef[..., j] = term.transpose(2, 0, 1)
+    terms = coef.transpose(1, 2, 0, 3)  # (P, m-1, 2, 4) view: the products write in place
+    terms[..., 0] = y[:, :-1]
+    np.multiply(c1, hh, out=terms[..., 1])
+    np.multiply(0.5 * M[:, :-1], hh**2, out=terms[..., 2])
+    np.multiply(c3, hh**3, out=terms[..., 3])
     body = coef.reshape(-1, 4) @ _power_basis(q)  # (2*P*(m-1), q)
     n_samples = (m - 1) * q + 1
     xy = np.empty((2, P, n_samples))

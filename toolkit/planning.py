@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -115,8 +116,12 @@ class PathCost:
         """
         X = np.asarray(X, dtype=float)
         cp = X.reshape(X.shape[0], self.n_points, 2)
-        return spline_paths(self.scenario.start_m, self.scenario.goal_m, cp, self.n_samples,
-                            coordinate_major=coordinate_major)
+        return spline_paths(self._ends_m[0], self._ends_m[1], cp, self.n_samples, coordinate_major=coordinate_major)
+
+    @cached_property
+    def _ends_m(self) -> tuple[np.ndarray, np.ndarray]:
+        """Start and goal as float arrays, converted once."""
+        return np.asarray(self.scenario.start_m, float), np.asarray(self.scenario.goal_m, float)
 
     def center_d2(self, xy: np.ndarray) -> np.ndarray:
         """Squared distances (K, P, S) from every sample to every obstacle centre, m^2."""
@@ -127,14 +132,14 @@ class PathCost:
 
     def out_of_box(self, xy: np.ndarray) -> np.ndarray:
         """Largest excursion outside the bounds over the bounds' diagonal, (P,)."""
-        px, py = xy[0], xy[1]
-        return self._out_of_box(px.min(axis=1), px.max(axis=1), py.min(axis=1), py.max(axis=1))
+        return self._box_excess(np.minimum.reduce(xy, axis=2), np.maximum.reduce(xy, axis=2))
 
-    def _out_of_box(self, x_lo, x_hi, y_lo, y_hi) -> np.ndarray:
-        """:meth:`out_of_box` from the paths' extreme coordinates, each (P,)."""
-        xmin, xmax, ymin, ymax = self.scenario.bounds_m
-        out = np.maximum(np.maximum(xmin - x_lo, x_hi - xmax), np.maximum(ymin - y_lo, y_hi - ymax))
-        return np.maximum(out, 0.0) / float(np.hypot(xmax - xmin, ymax - ymin))
+    def _box_excess(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """:meth:`out_of_box` from the paths' extreme coordinates, lo and hi (2, P): x and y rows."""
+        tab = self._circles
+        out = np.maximum(tab.box_lo_m - lo, hi - tab.box_hi_m)  # (2, P): x and y excursions
+        out = np.maximum(out[0], out[1])
+        return np.maximum(out, 0.0) / tab.diag_m
 
     def violation(self, xy: np.ndarray) -> np.ndarray:
         """Worst relative violation (P,) of paths in the (2, P, S) layout; 0 when feasible.
@@ -198,19 +203,24 @@ class PathCost:
                     v[cert.closest_polygon, p, cert.closest_segment] = -cert.min_clearance_m
         return v
 
+    @cached_property
+    def _circles(self) -> "_CircleTables":
+        """Per-scenario constants of :meth:`_circle_violations`, computed once."""
+        return _CircleTables.of(self.scenario)
+
     def _circle_violations(self, xy: np.ndarray, segments=None) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`violations` of the circles and the bounds alone."""
-        s = self.scenario
+        tab = self._circles
         px, py = xy[0], xy[1]
-        ext = px.min(axis=1), px.max(axis=1), py.min(axis=1), py.max(axis=1)  # (P,) each
-        out = self._out_of_box(*ext)
-        out_m = out * float(np.hypot(*(s.upper_m - s.lower_m)))
-        if not len(s.obstacles):
+        lo, hi = np.minimum.reduce(xy, axis=2), np.maximum.reduce(xy, axis=2)  # (2, P): x, y extremes
+        out = self._box_excess(lo, hi)
+        out_m = out * tab.diag_m
+        if not tab.n_obstacles:
             return out, out_m
         if segments is None:
             seg2 = (px[:, 1:] - px[:, :-1]) ** 2 + (py[:, 1:] - py[:, :-1]) ** 2
             segments = seg2, np.sqrt(seg2)
-        R, c = s.inflated_radii_m, s.centers_m
+        R = tab.radii_m
         P, S = px.shape
         K = len(R)
         # Only the nearest segment s* of each (obstacle k, candidate p) sets its depth,
@@ -220,58 +230,74 @@ class PathCost:
         # with margins far above float32 rounding (rel. 1e-4, abs. 1e-5 of the
         # coordinates' scale), so they never drop s*; a kept segment that is not s*
         # changes no max, so the depths are those of all segments, bit for bit. The
-        # distances that decide are exact float64.
-        quarter_h2 = 0.25 * segments[0].max(axis=1)  # (P,)
+        # distances that decide are exact float64. (x, y) pairs go through a step as
+        # one (2, ...) array where that saves numpy calls (same arithmetic).
+        quarter_h2 = 0.25 * np.maximum.reduce(segments[0], axis=1)  # (P,)
         # |c|^2 + |p|^2 bounds, from the extremes (NaN propagates, as over all samples)
-        scale2 = (float(np.abs(c).max()) ** 2 + float(np.maximum(-ext[0], ext[1]).max()) ** 2
-                  + float(np.maximum(-ext[2], ext[3]).max()) ** 2)
+        reach_xy = np.maximum.reduce(np.maximum(-lo, hi), axis=1)  # (2,)
+        scale2 = tab.center_abs2 + float(reach_xy[0]) ** 2 + float(reach_xy[1]) ** 2
         scale = np.sqrt(scale2)
         # 1. Blocks of B segments: every end in a block is within the block's arc length
         # on either side of its middle sample (reach), so a block whose middle sample is
         # farther than sqrt(min(R, D)^2 + h^2/4) + reach holds no end of s* (the per-end
         # test over all of (K, P, S) measured 2-3x slower).
         B = _BLOCK
-        first = np.arange(0, S - 1, B)
-        mid = np.minimum(first + B // 2, S - 1)  # (blocks,)
+        blocks = _block_layout(S)
         seg = segments[1]
-        if first.size * B > S - 1:  # pad the short last block with zero-length segments
-            seg = np.concatenate([seg, np.zeros((P, first.size * B - (S - 1)))], axis=1)
-        halves = seg.reshape(P, 2 * first.size, B // 2)  # arc length of each half block
+        if blocks.padded:  # pad the short last block with zero-length segments
+            seg = np.concatenate([seg, np.zeros((P, blocks.count * B - (S - 1)))], axis=1)
+        halves = seg.reshape(P, 2 * blocks.count, B // 2)  # arc length of each half block
         arc = halves[..., 0]
         for t in range(1, B // 2):  # column adds: a sum over a short axis is 5x slower
             arc = arc + halves[..., t]
         reach = np.maximum(arc[:, 0::2], arc[:, 1::2])  # (P, blocks)
         reach = (reach * (1.0 + 1e-4) + 1e-5 * scale).astype(np.float32)
-        c32 = c.astype(np.float32)
-        xm, ym = px[:, mid].astype(np.float32), py[:, mid].astype(np.float32)
-        dm = np.sqrt((xm - c32[:, 0, None, None]) ** 2 + (ym - c32[:, 1, None, None]) ** 2)
-        near = np.minimum(R[:, None], dm.min(axis=2) * (1.0 + 1e-4) + 1e-5 * scale)  # (K, P)
+        # middle samples flat, (P blocks,), against (K, 1) centres: long inner loops
+        xm = px[:, blocks.mid].astype(np.float32).reshape(-1)
+        ym = py[:, blocks.mid].astype(np.float32).reshape(-1)
+        dm = np.subtract(xm, tab.cx32_m[:, None])  # (K, P blocks)
+        np.square(dm, out=dm)
+        dm += np.square(np.subtract(ym, tab.cy32_m[:, None]))
+        np.sqrt(dm, out=dm)
+        # the minimum over each candidate's blocks: over the first axis of a transposed copy,
+        # 2x cheaper than reduceat and 4x cheaper than a minimum over a short last axis
+        dm_min = np.minimum.reduce(dm.reshape(K * P, blocks.count).T.copy(), axis=0).reshape(K, P)
+        near = np.minimum(tab.radii_col_m, dm_min * (1.0 + 1e-4) + 1e-5 * scale)  # (K, P)
         wide = np.sqrt((near**2 + quarter_h2) * (1.0 + 1e-4) + 1e-5 * scale2) * (1.0 + 1e-4) + 1e-5 * scale
-        k_idx, p_idx, b_idx = np.unravel_index(np.flatnonzero(dm < wide.astype(np.float32)[..., None] + reach),
-                                               dm.shape)  # (k, p)-major
+        kept = dm.reshape(K, P, blocks.count) < wide.astype(np.float32)[..., None] + reach
+        kp, b_idx = np.divmod(kept.reshape(-1).nonzero()[0], blocks.count)  # kp = k P + p
+        k_idx, p_idx = np.divmod(kp, P)
         depth_m = np.zeros(P * K)  # deepest penetration of each (candidate, obstacle)
         if p_idx.size:
-            # 2. The ends of the kept blocks, (n, B + 1), and their segments, (n, B); a
+            # 2. The ends of the kept blocks, (B + 1, n) (ends on the first axis: the
+            # reductions over them run long inner loops), and their segments, (B, n); a
             # short last block repeats its last end and segment (harmless in a max).
-            j = np.minimum(b_idx[:, None] * B + np.arange(B + 1), S - 1)
-            i = p_idx[:, None] * S + j
-            fx, fy = px.reshape(-1), py.reshape(-1)
-            d2 = ((fx[i].astype(np.float32) - c32[k_idx, 0, None]) ** 2
-                  + (fy[i].astype(np.float32) - c32[k_idx, 1, None]) ** 2)
-            kp = k_idx * P + p_idx
-            new = np.concatenate(([True], kp[1:] != kp[:-1]))  # first row of each (k, p)
-            group = np.cumsum(new) - 1
-            nearest2 = np.minimum.reduceat(d2.reshape(-1), np.flatnonzero(new) * (B + 1))  # D^2 per (k, p)
-            thr = np.minimum(R[k_idx] ** 2, nearest2[group] * (1.0 + 1e-4) + 1e-5 * scale2) + quarter_h2[p_idx]
-            hit = d2 < (thr * (1.0 + 1e-4) + 1e-5 * scale2)[:, None]
-            r, col = np.nonzero(hit[:, :-1] | hit[:, 1:])
+            flat = xy.reshape(2, P * S)
+            first = p_idx * S + b_idx * B  # flat index of each kept block's first sample
+            i = first + blocks.ends
+            if blocks.padded:
+                i = np.minimum(i, p_idx * S + (S - 1))
+            d2 = flat.take(i, axis=1).astype(np.float32)  # (2, B + 1, n)
+            d2 -= tab.centers32_m.take(k_idx, axis=1)[:, None]
+            np.square(d2, out=d2)
+            d2 = d2[0] + d2[1]
+            nearest2 = np.full(K * P, np.inf, dtype=np.float32)  # D^2 per (k, p): a minimum, any order
+            np.minimum.at(nearest2, kp, np.minimum.reduce(d2, axis=0))
+            thr = np.minimum(tab.radii2_m[k_idx], nearest2[kp] * (1.0 + 1e-4) + 1e-5 * scale2) + quarter_h2[p_idx]
+            hit = d2 < thr * (1.0 + 1e-4) + 1e-5 * scale2
+            # flat nonzero + divmod: the (column, block) pairs of np.nonzero, 3x cheaper here;
+            # their order does not matter (the depth is a maximum)
+            col, r = np.divmod((hit[:-1] | hit[1:]).reshape(-1).nonzero()[0], kp.size)
             if r.size:
                 k_idx, p_idx = k_idx[r], p_idx[r]
-                a = p_idx * S + np.minimum(j[r, col], S - 2)
-                d = _segment_distance_pairs(fx[a], fy[a], fx[a + 1], fy[a + 1], c[k_idx, 0], c[k_idx, 1])
+                a = first[r] + col  # flat index of the segment's first end
+                if blocks.padded:
+                    a = np.minimum(a, p_idx * S + (S - 2))
+                d = _segment_distance_stacked(flat.take(a, axis=1), flat.take(a + 1, axis=1),
+                                              tab.centers_m.take(k_idx, axis=1))
                 np.maximum.at(depth_m, p_idx * K + k_idx, np.maximum(R[k_idx] - d, 0.0))
         depth_m = depth_m.reshape(P, K)
-        worst = (depth_m / R).max(axis=1)
+        worst = np.maximum.reduce(depth_m / R, axis=1)
         return np.maximum(worst, out), depth_m.sum(axis=1) + out_m
 
     def mean_violation(self, xy: np.ndarray) -> np.ndarray:
@@ -482,15 +508,74 @@ class PlanResult:
         return out
 
 
-def _segment_distance_pairs(ax, ay, bx, by, cx, cy) -> np.ndarray:
-    """Distance from segment [a_i, b_i] to point c_i, element by element (1-D arrays, m)."""
-    dx, dy = bx - ax, by - ay
-    wx, wy = cx - ax, cy - ay
-    dd = dx * dx + dy * dy
-    t = (wx * dx + wy * dy) / np.where(dd > 0, dd, 1.0)
+def _segment_distance_stacked(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Distance from segment [a_i, b_i] to point c_i, element by element, (n,) m; each
+    argument (2, n), x and y rows (one numpy call per step for both coordinates)."""
+    d, w = b - a, c - a
+    dd = d * d
+    dd = dd[0] + dd[1]  # dx dx + dy dy
+    wd = w * d
+    t = (wd[0] + wd[1]) / np.where(dd > 0, dd, 1.0)
     np.minimum(np.maximum(t, 0.0, out=t), 1.0, out=t)  # np.clip's values, less overhead
-    ex, ey = wx - t * dx, wy - t * dy
-    return np.sqrt(ex * ex + ey * ey)
+    e = w - t * d
+    np.multiply(e, e, out=e)
+    return np.sqrt(e[0] + e[1])
+
+
+@dataclass(frozen=True)
+class _CircleTables:
+    """Per-scenario constants of the population cost, in the layouts
+    :meth:`PathCost._circle_violations` wants; computed once per PathCost."""
+
+    n_obstacles: int
+    diag_m: float  # the bounds' diagonal
+    box_lo_m: np.ndarray  # (2, 1): xmin, ymin
+    box_hi_m: np.ndarray  # (2, 1): xmax, ymax
+    radii_m: np.ndarray  # (K,) inflated radii
+    radii_col_m: np.ndarray  # (K, 1)
+    radii2_m: np.ndarray  # (K,) squared
+    centers_m: np.ndarray  # (2, K): x and y rows
+    centers32_m: np.ndarray  # (2, K) float32
+    cx32_m: np.ndarray  # (K,) float32 centre x
+    cy32_m: np.ndarray  # (K,) float32 centre y
+    center_abs2: float  # largest |centre coordinate|, squared (0 without obstacles)
+
+    @classmethod
+    def of(cls, s: Scenario) -> "_CircleTables":
+        xmin, xmax, ymin, ymax = s.bounds_m
+        R, c = s.inflated_radii_m, s.centers_m
+        c2 = np.ascontiguousarray(c.T)
+        c32 = c2.astype(np.float32)
+        return cls(n_obstacles=len(s.obstacles), diag_m=float(np.hypot(xmax - xmin, ymax - ymin)),
+                   box_lo_m=np.array([[xmin], [ymin]]), box_hi_m=np.array([[xmax], [ymax]]),
+                   radii_m=R, radii_col_m=R[:, None], radii2_m=R**2, centers_m=c2, centers32_m=c32,
+                   cx32_m=c32[0].copy(), cy32_m=c32[1].copy(),
+                   center_abs2=float(np.abs(c).max()) ** 2 if len(s.obstacles) else 0.0)
+
+
+@dataclass(frozen=True)
+class _Blocks:
+    """The filter's blocks of :data:`_BLOCK` segments on paths of S samples."""
+
+    count: int
+    mid: slice | np.ndarray  # middle sample of each block
+    padded: bool  # the last block is short
+    ends: np.ndarray  # (B + 1, 1): 0 .. B, the ends of a block's segments from its first sample
+
+
+@lru_cache(maxsize=16)
+def _block_layout(S: int) -> _Blocks:
+    """:class:`_Blocks` for paths of S samples (cached)."""
+    B = _BLOCK
+    first = np.arange(0, S - 1, B)
+    mid = np.minimum(first + B // 2, S - 1)
+    if mid[-1] == first[-1] + B // 2:  # no middle clipped: a strided slice, cheaper than a gather
+        mid = slice(B // 2, int(mid[-1]) + 1, B)
+    else:
+        mid.flags.writeable = False  # cached: shared by every call
+    ends = np.arange(B + 1)[:, None]
+    ends.flags.writeable = False
+    return _Blocks(count=first.size, mid=mid, padded=first.size * B > S - 1, ends=ends)
 
 
 def _finite_or_none(v: float) -> float | None:

@@ -32,11 +32,11 @@ then moves). ``sequential=False`` runs one call per iteration instead: rank, bre
 the children (step 2, same operators and draws), move the whole swarm (step 4, same
 draws), score the moved swarm and the children together, then merge the children
 into the *moved* swarm's worst half (step 3, same rule), so a child enters the swarm
-one move later than in Fig. 6. Measured (``bench/speed.py``): 0.72x the wall time
-of the two-call order on the paper scene; over 20 seeds its median path there was
-shorter (7.08 vs 7.48 m) but on 4-D Rosenbrock its median cost was 4x higher and 2
-of 20 seeds stayed above the d = 4 local minimum (0 of 20 two-call), so the paper's
-order stays the default.
+one move later than in Fig. 6. Measured (paper scene, 50 x 100, both orders
+interleaved in one process): 0.84-0.90x the wall time of the two-call order; over 20 seeds
+its median path there was shorter (7.08 vs 7.48 m) but on 4-D Rosenbrock its median
+cost was 4x higher and 2 of 20 seeds stayed above the d = 4 local minimum (0 of 20
+two-call), so the paper's order stays the default.
 
 Evaluations per iteration: offspring + mutants + pop_size, i.e. at the defaults
 and pop_size = 50 (h = 25): 20 + 8 + 50 = 78, more than either parent (GA 55, MCPSO
@@ -108,21 +108,21 @@ def minimize_hgamcpso(cost, bounds, *, pop_size: int = 50, max_iter: int = 100, 
     sigma = sigma_frac * (hi - lo)
 
     def merge(x, v, f, pbest, pbest_f, children, fc):
-        """Step 3: the worst half (x ranked by f) and the children pooled, the best h kept."""
+        """Step 3: the worst half (x ranked by f) and the children pooled, the best h kept.
+
+        The worst half is sorted (``rank``) and the sort is stable, so the members it
+        keeps are its first ones: the children that enter (best first) take its last
+        slots, in rank order (the same slots as testing which members were displaced)."""
         pool_f = np.concatenate([f[n_elite:], fc])
         keep = np.argsort(pool_f, kind="stable")[:h]
         entering = keep[keep >= h] - h                   # indices into children
         if entering.size:
-            # displaced slots (absolute, ascending): those of the worst half not kept
-            # (a mask; np.setdiff1d's sort-based set logic cost 10x more here)
-            displaced = np.ones(h, dtype=bool)
-            displaced[keep[keep < h]] = False
-            slots = np.flatnonzero(displaced) + n_elite
+            slots = slice(pop_size - entering.size, pop_size)
             x[slots], f[slots] = children[entering], fc[entering]
             v[slots] = 0.0
-            better = fc[entering] < pbest_f[slots]
-            ps = slots[better]
-            pbest[ps], pbest_f[ps] = children[entering[better]], fc[entering[better]]
+            x_in, f_in, pb, pb_f = x[slots], f[slots], pbest[slots], pbest_f[slots]  # views
+            better = f_in < pb_f
+            pb[better], pb_f[better] = x_in[better], f_in[better]
 
     def rank(x, v, f, pbest, pbest_f):
         order = np.argsort(f, kind="stable")
@@ -136,12 +136,12 @@ def minimize_hgamcpso(cost, bounds, *, pop_size: int = 50, max_iter: int = 100, 
         x, v, f, pbest, pbest_f = initial_swarm(t, init, rng, lo, hi, pop_size)
         if t.end_iteration():
             return
+        move = dict(sched=sched, w_max=w_max, w_min=w_min, max_iter=max_iter, r_mode=r_mode,
+                    r_const=r_const, v_max=v_max, lo=lo, hi=hi)
         for it in range(1, max_iter + 1):
             # 1. rank; the first n_elite are the best half
             x, v, f, pbest, pbest_f = rank(x, v, f, pbest, pbest_f)
             children = offspring(x, f) if n_cross + n_mut else x[:0]
-            move = dict(sched=sched, w_max=w_max, w_min=w_min, max_iter=max_iter, r_mode=r_mode,
-                        r_const=r_const, v_max=v_max, lo=lo, hi=hi)
             if sequential:
                 # 2. GA step evaluated, 3. merge, 4. MCPSO step evaluated, 5. bests
                 if len(children):
