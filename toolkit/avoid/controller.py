@@ -280,14 +280,15 @@ class AvoidanceController:
         arrived = not math.isinf(plan.t_end) and t + Ts >= plan.t_end - 1e-9
         if jfilter is None:
             vr, vl, was_clipped = step_command(pose, ref, prev, robot)
-            if arrived and (vr + vl < 0 or turning_in_place(prev)):
+            if arrived and math.hypot(self.goal_xy[0] - pose[0], self.goal_xy[1] - pose[1]) >= self.settings.stop_tol_m:
+                # arrived but not at the goal: onto it forward (not the deadbeat to the plan's heading)
                 vr, vl, was_clipped = self._reapproach_clipped(pose, prev)
             elif docking and vr + vl < 0:
                 vr, vl, was_clipped = step_command(pose, pose, prev, robot)
             return vr, vl, None, 0.0, was_clipped
         target = jerk_target(pose, ref_now, ref, robot, self.settings.jerk_feedback_gain)
         if docking and target[0] + target[1] < 0:
-            # near the end the robot never backs up: ahead of the plan it brakes and waits
+            # near the end no backward target: ahead of the plan the robot brakes and waits
             target = (0.0, 0.0)
         docked = self._dock(plan, pose, prev, acc, jfilter, arrived) if docking else None
         (vr, vl), acc = docked if docked is not None else jfilter.step(prev, acc, target)
@@ -337,9 +338,11 @@ class AvoidanceController:
 
     def _reapproach(self, pose, prev, acc, jfilter):
         """After the plan's arrival, a goal the robot cannot dock on from where it is (behind
-        it, beside it, or too close for its speed): brake to rest (never backing up), turn on
-        the spot to face the goal (the wheels in opposite directions, body speed zero), then
-        :meth:`_dock` drives forward onto it."""
+        it, beside it, or too close for its speed): brake to rest, turn on the spot to face
+        the goal (the wheels in opposite directions, body speed zero), then :meth:`_dock`
+        drives forward onto it. The brake is each wheel's time-optimal stop: a wheel still
+        decelerating hard overshoots below zero for a moment (the jerk limit), so after a
+        jump of the measured pose the body speed can dip below zero while braking."""
         if not (at_rest(prev, acc) or turning_in_place(prev)):
             return jfilter.step(prev, acc, (0.0, 0.0))
         goal = self.goal_xy
@@ -349,16 +352,17 @@ class AvoidanceController:
         return turned if turned is not None else jfilter.step(prev, acc, (0.0, 0.0))
 
     def _reapproach_clipped(self, pose, prev):
-        """:meth:`_reapproach` for the speed and acceleration clip (no jerk filter): brake,
-        turn on the spot to face the goal, then drive the arc through it, each wheel no
-        faster than it can still stop on its remaining distance."""
+        """After the plan's arrival, for the speed and acceleration clip (no jerk filter): the
+        arc through the goal while the goal is ahead on one (both wheels forward), else brake
+        to rest and turn on the spot to face it; each wheel no faster than it can still stop
+        on its remaining distance."""
         robot = self.robot
-        if not (at_rest(prev, None) or turning_in_place(prev)):
-            return step_command(pose, pose, prev, robot)
         goal = self.goal_xy
         alpha = (math.atan2(goal[1] - pose[1], goal[0] - pose[0]) - pose[2] + math.pi) % (2 * math.pi) - math.pi
         dist = np.array(wheel_distances_to(pose, goal, robot.wheel_base_m))
         if not np.all(dist > 0.0):
+            if not (at_rest(prev, None) or turning_in_place(prev)):
+                return step_command(pose, pose, prev, robot)  # brake: each wheel towards 0, no sign change
             half_m = 0.5 * alpha * robot.wheel_base_m
             dist = np.array([half_m, -half_m])  # turn on the spot
         Ts = robot.sample_time_s

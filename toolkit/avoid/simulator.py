@@ -278,7 +278,7 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", no
         "step_time_s": step_time_stats(ctrl.step_times_s, Ts),
         "static_guard_commands": int(ctrl.guarded),
         "executed_plans_rejected": int(ctrl.rejected_static),
-        "goal_reversal_mps": round(max(0.0, -float(np.min(v_a[t_rows >= t_rows[-1] - 2.0 - 1e-9]))), 9),
+        "goal_reversal_mps": goal_reversal(poses_a, v_a, t_rows, scenario.goal_m),
         "duration_s": round(duration, 6),
         "nominal_duration_s": round(nominal_duration, 6),
         "time_loss_s": round(duration - nominal_duration, 6),
@@ -313,6 +313,21 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", no
                         obstacle_tracks=tracks, distance_t_s=tf, distance_m=dist, executed_path_m=xyf,
                         nominal_path_m=nom.polyline(), plans=tuple(ctrl.plans),
                         step_time_s=tuple(ctrl.step_times_s), step_cpu_s=tuple(ctrl.step_cpu_s))
+
+
+#: the final approach: the rows since the executed run last came within this of the goal (m)
+GOAL_APPROACH_M = 0.5
+
+
+def goal_reversal(poses: np.ndarray, v_mps: np.ndarray, t_s: np.ndarray, goal_m) -> float:
+    """The fastest backing up (m/s, >= 0) over the final approach: the rows since the robot
+    last came within ``GOAL_APPROACH_M`` of the goal, and at least the last 2 s (a stop that
+    turns and docks again takes longer than 2 s)."""
+    d = np.hypot(poses[:, 0] - goal_m[0], poses[:, 1] - goal_m[1])
+    outside = np.nonzero(d > GOAL_APPROACH_M)[0]
+    k0 = int(outside[-1]) if len(outside) else 0
+    window = (np.arange(len(t_s)) >= k0) | (t_s >= t_s[-1] - 2.0 - 1e-9)
+    return round(max(0.0, -float(np.min(v_mps[window]))), 9)
 
 
 def step_time_stats(times_s, Ts: float) -> dict:

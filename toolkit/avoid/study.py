@@ -267,7 +267,7 @@ def encounter_table(rows, out=None):
           + ", ".join(f"{s} {_pct([r['final_position_error_m'] <= 0.01 for r in rs]).strip()} (max "
                       f"{1e3 * max(r['final_position_error_m'] for r in rs):.1f} mm)" for s, rs in by.items() if rs),
           file=out)
-    print("clean stop (within 1 cm, no backing up over the last 2 s): "
+    print("clean stop (within 1 cm, no backing up on the final approach: within 0.5 m of the goal, and the last 2 s): "
           + ", ".join(f"{s} {_pct([r['final_position_error_m'] <= 0.01 and r.get('goal_reversal_mps', 0.0) == 0.0 for r in rs]).strip()} "
                       f"(worst backing {max(r.get('goal_reversal_mps', 0.0) for r in rs):.4f} m/s)"
                       for s, rs in by.items() if rs), file=out)

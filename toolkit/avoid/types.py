@@ -230,8 +230,8 @@ class AvoidanceSettings:
         ``dock_reach`` braking distances (plus one step) ahead, the jerk-limited stop aims at
         the goal itself (ruckig's position interface per wheel, no reversal), not at the
         plan's poses (s, 1); within ``stop_tol_m`` of a goal no longer ahead it brakes
-        straight. Near the end the robot never backs up: ahead of the plan it brakes and
-        waits, and after the plan's arrival a goal it cannot dock on (behind it, beside it,
+        straight. Near the end no backward target is commanded: ahead of the plan it brakes
+        and waits, and after the plan's arrival a goal it cannot dock on (behind it, beside it,
         or too close for its speed) is re-approached: brake to rest, turn on the spot to
         face it, dock forward.
     settle_timeout_s : or this long after the plan's arrival, if it can stop (s).
