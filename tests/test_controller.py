@@ -420,7 +420,8 @@ def test_plan_whose_executed_motion_cuts_a_static_clearance_is_not_adopted():
 
 
 @pytest.mark.parametrize("jerk_limited", [True, False])
-@pytest.mark.parametrize("before_arrival_s, past_m, aside_m", [(0.0, 0.05, 0.02), (1.0, 0.08, 0.0), (0.0, 0.0, -0.04)])
+@pytest.mark.parametrize("before_arrival_s, past_m, aside_m",
+                         [(0.0, 0.05, 0.02), (1.0, 0.08, 0.0), (0.0, 0.0, -0.04), (0.0, 0.3, -0.3)])
 def test_goal_overshot_is_reapproached_forward(before_arrival_s, past_m, aside_m, jerk_limited):
     """A measured pose that jumps past (or beside) the goal near the end, as a localisation
     correction would: the robot brakes, turns on the spot and drives forward onto the goal,
