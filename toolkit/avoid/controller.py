@@ -273,9 +273,6 @@ class AvoidanceController:
             # holding at a refuge: stay put (a deadbeat pose correction at rest would have to
             # turn on the spot to fix a lateral error of millimetres, and cycles)
             ref = ref_now = pose.copy()
-        # arrived (a plan that ends at the goal) and within stop_tol_m: stop, never back up
-        stopping = (not math.isinf(plan.t_end) and t + Ts >= plan.t_end - 1e-9
-                    and math.hypot(self.goal_xy[0] - pose[0], self.goal_xy[1] - pose[1]) < self.settings.stop_tol_m)
         docking = not math.isinf(plan.t_end) and t + Ts >= plan.t_end - self.settings.dock_s
         arrived = not math.isinf(plan.t_end) and t + Ts >= plan.t_end - 1e-9
         if jfilter is None:
@@ -311,7 +308,7 @@ class AvoidanceController:
         no longer ahead; None otherwise (farther off, the deadbeat correction). Once the plan
         has ``arrived`` the robot docks from any distance, and where it cannot (the goal
         behind or beside it, or too fast to stop on the arc through it) it re-approaches
-        without backing up (:meth:`_reapproach`)."""
+        (:meth:`_reapproach`)."""
         st = self.settings
         goal = self.goal_xy
         gap = math.hypot(goal[0] - pose[0], goal[1] - pose[1])
@@ -345,9 +342,7 @@ class AvoidanceController:
         jump of the measured pose the body speed can dip below zero while braking."""
         if not (at_rest(prev, acc) or turning_in_place(prev)):
             return jfilter.step(prev, acc, (0.0, 0.0))
-        goal = self.goal_xy
-        alpha = (math.atan2(goal[1] - pose[1], goal[0] - pose[0]) - pose[2] + math.pi) % (2 * math.pi) - math.pi
-        half_m = 0.5 * alpha * self.robot.wheel_base_m
+        half_m = 0.5 * bearing_error(pose, self.goal_xy) * self.robot.wheel_base_m
         turned = jfilter.dock(prev, acc, (half_m, -half_m))
         return turned if turned is not None else jfilter.step(prev, acc, (0.0, 0.0))
 
@@ -357,13 +352,11 @@ class AvoidanceController:
         to rest and turn on the spot to face it; each wheel no faster than it can still stop
         on its remaining distance."""
         robot = self.robot
-        goal = self.goal_xy
-        alpha = (math.atan2(goal[1] - pose[1], goal[0] - pose[0]) - pose[2] + math.pi) % (2 * math.pi) - math.pi
-        dist = np.array(wheel_distances_to(pose, goal, robot.wheel_base_m))
+        dist = np.array(wheel_distances_to(pose, self.goal_xy, robot.wheel_base_m))
         if not np.all(dist > 0.0):
             if not (at_rest(prev, None) or turning_in_place(prev)):
                 return step_command(pose, pose, prev, robot)  # brake: each wheel towards 0, no sign change
-            half_m = 0.5 * alpha * robot.wheel_base_m
+            half_m = 0.5 * bearing_error(pose, self.goal_xy) * robot.wheel_base_m
             dist = np.array([half_m, -half_m])  # turn on the spot
         Ts = robot.sample_time_s
         dmax = robot.max_wheel_accel_mps2 * Ts * (1 - 1e-9)
@@ -634,6 +627,11 @@ def stoppable_speed(distance_m: float, step_mps: float, dt_s: float) -> float:
     return step_mps * n
 
 
+def bearing_error(pose, goal) -> float:
+    """The angle (rad, in [-pi, pi)) from the heading of ``pose`` to the direction of ``goal``."""
+    return (math.atan2(goal[1] - pose[1], goal[0] - pose[0]) - pose[2] + math.pi) % (2 * math.pi) - math.pi
+
+
 def wheel_distances_to(pose, goal, wheel_base_m: float) -> tuple[float, float]:
     """Distances (m) the right and left wheels travel on the arc from ``pose`` (tangent to
     its heading) through the point ``goal``; negative when the point is behind."""
@@ -641,7 +639,7 @@ def wheel_distances_to(pose, goal, wheel_base_m: float) -> tuple[float, float]:
     dist = math.hypot(dx, dy)
     if dist < 1e-12:
         return 0.0, 0.0
-    alpha = (math.atan2(dy, dx) - pose[2] + math.pi) % (2 * math.pi) - math.pi
+    alpha = bearing_error(pose, goal)
     if math.cos(alpha) <= 0.0:
         return -dist, -dist
     s = dist * (alpha / math.sin(alpha) if abs(alpha) > 1e-9 else 1.0)
