@@ -255,9 +255,9 @@ class PathCost:
         # middle samples flat, (P blocks,), against (K, 1) centres: long inner loops
         xm = px[:, blocks.mid].astype(np.float32).reshape(-1)
         ym = py[:, blocks.mid].astype(np.float32).reshape(-1)
-        dm = np.subtract(xm, tab.cx32_m[:, None])  # (K, P blocks)
+        dm = np.subtract(xm, tab.centers32_m[0][:, None])  # (K, P blocks)
         np.square(dm, out=dm)
-        dm += np.square(np.subtract(ym, tab.cy32_m[:, None]))
+        dm += np.square(np.subtract(ym, tab.centers32_m[1][:, None]))
         np.sqrt(dm, out=dm)
         # the minimum over each candidate's blocks: over the first axis of a transposed copy,
         # 2x cheaper than reduceat and 4x cheaper than a minimum over a short last axis
@@ -536,8 +536,6 @@ class _CircleTables:
     radii2_m: np.ndarray  # (K,) squared
     centers_m: np.ndarray  # (2, K): x and y rows
     centers32_m: np.ndarray  # (2, K) float32
-    cx32_m: np.ndarray  # (K,) float32 centre x
-    cy32_m: np.ndarray  # (K,) float32 centre y
     center_abs2: float  # largest |centre coordinate|, squared (0 without obstacles)
 
     @classmethod
@@ -549,7 +547,6 @@ class _CircleTables:
         return cls(n_obstacles=len(s.obstacles), diag_m=float(np.hypot(xmax - xmin, ymax - ymin)),
                    box_lo_m=np.array([[xmin], [ymin]]), box_hi_m=np.array([[xmax], [ymax]]),
                    radii_m=R, radii_col_m=R[:, None], radii2_m=R**2, centers_m=c2, centers32_m=c32,
-                   cx32_m=c32[0].copy(), cy32_m=c32[1].copy(),
                    center_abs2=float(np.abs(c).max()) ** 2 if len(s.obstacles) else 0.0)
 
 
