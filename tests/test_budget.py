@@ -11,23 +11,19 @@ import pytest
 
 from toolkit import AvoidanceController
 from toolkit.avoid.decision import decide
-from toolkit.avoid.nominal import nominal_trajectory
 from toolkit.avoid.replan import BUDGET_SPENT, BUDGET_STOP, ReplanNLP, deadline_callback, replan_option
 from toolkit.avoid.rescale import RescaleQP
 from toolkit.avoid.types import AvoidanceSettings, DecisionContext, Observation, RobotState
 from toolkit.errors import InputError
 from toolkit.exact import exact_shortest_path
-from toolkit.scenario import load_scenario, scenario_from_dict
+from toolkit.scenario import load_scenario
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 
 
 @pytest.fixture(scope="module")
-def lane():
-    sc = scenario_from_dict({"name": "lane", "bounds": {"x": [0, 8], "y": [0, 4]}, "start": [0.5, 2.0],
-                             "goal": [7.5, 2.0], "obstacles": [{"center": [5.0, 3.1], "radius": 0.4}]})
-    path = np.column_stack([np.linspace(0.5, 7.5, 200), np.full(200, 2.0)])
-    traj = nominal_trajectory(path, sc, 0.7)[0]
+def lane(lane_scene):
+    sc, traj = lane_scene
     # a slow obstacle coming head-on along the lane (re-timing cannot pass it; the NLP swerves)
     obs = Observation(5.8, np.array([[5.6, 2.05]]), np.array([[-0.2, 0.0]]), np.array([0.2]))
     return sc, traj, obs

@@ -3,21 +3,16 @@
 import numpy as np
 import pytest
 
-from toolkit.avoid.nominal import nominal_trajectory
 from toolkit.avoid.types import DecisionContext, Observation, RobotState
 from toolkit.geometry import certify
 from toolkit.kinematics import integrate_arcs
 from toolkit.avoid.replan import ReplanNLP, bspline2_fit, replan_option
 from toolkit.avoid.rescale import RescaleQP
-from toolkit.scenario import scenario_from_dict
 
 
 @pytest.fixture(scope="module")
-def case():
-    sc = scenario_from_dict({"name": "lane", "bounds": {"x": [0, 8], "y": [0, 4]}, "start": [0.5, 2.0],
-                             "goal": [7.5, 2.0], "obstacles": [{"center": [5.0, 3.1], "radius": 0.4}]})
-    path = np.column_stack([np.linspace(0.5, 7.5, 200), np.full(200, 2.0)])
-    traj = nominal_trajectory(path, sc, 0.7)[0]
+def case(lane_scene):
+    sc, traj = lane_scene
     ctx = DecisionContext(scenario=sc, robot=sc.robot, safety_m=0.75, margin_m=0.05, horizon_s=6.0, window_s=8.0,
                    rescale_direction="any")
     ctx.verify_s = 10.0
