@@ -122,3 +122,40 @@ def test_jerk_rows_bound_the_commands_second_differences(case):
     assert free["ok"] and lim["ok"]
     assert second(free) > jmax * 1.05  # the swerve needs more than the jerk limit allows...
     assert second(lim) <= 0.97 * jmax * (1 + 1e-6)  # ...unless the rows are on
+
+
+def test_direct_solver_reads_and_writes_opti_variables_by_name():
+    """DirectNLP packs parameters and initial values into Opti's stacked vectors itself: on a
+    small problem with matrix variables, parametric bounds and a known optimum, it must reach
+    the same answer as Opti's own solve, entry by entry."""
+    import casadi as ca
+
+    from toolkit.avoid.replan import DirectNLP
+
+    opti = ca.Opti()
+    A = opti.variable(2, 3)
+    b = opti.variable()
+    target = opti.parameter(2, 3)
+    lo = opti.parameter()
+    opti.minimize(ca.sumsqr(A - target) + (b - 3.0) ** 2)
+    opti.subject_to(opti.bounded(lo, b, 10.0))  # parametric bound: active (optimum b = lo = 5)
+    opti.subject_to(A[1, 2] <= 0.5)  # active: target there is 6
+    goal = np.arange(1.0, 7.0).reshape(2, 3, order="F")  # [[1, 3, 5], [2, 4, 6]]
+    nlp = DirectNLP(opti, {"A": A, "b": b}, {"target": target, "lo": lo},
+                    {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes"}})
+    nlp.set_value("target", goal)
+    nlp.set_value("lo", 5.0)
+    nlp.set_initial("A", np.zeros((2, 3)))
+    stats = nlp.solve()
+    assert stats["success"]
+    want = goal.copy()
+    want[1, 2] = 0.5
+    np.testing.assert_allclose(nlp.value("A"), want, atol=1e-6)
+    assert nlp.value("A").shape == (2, 3)
+    assert abs(float(nlp.value("b")[0, 0]) - 5.0) < 1e-6
+    # Opti's own solve of the same problem agrees
+    opti.set_value(target, goal)
+    opti.set_value(lo, 5.0)
+    opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes"})
+    sol = opti.solve()
+    np.testing.assert_allclose(nlp.value("A"), sol.value(A), atol=1e-7)

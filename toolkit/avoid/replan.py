@@ -37,9 +37,9 @@ solved with IPOPT (quiet, ``expand=True``, ``detect_simple_bounds``, warm-start 
 ``mu_init = 1e-3``, MUMPS without its own scaling, the slack bounds' multipliers started
 at -100 rather than 0, which IPOPT's warm start would turn into 1e-6 against the 1e4
 penalty and huge first steps; at most 45 iterations per start and no new start once 70
-iterations are used: iteration caps rather than CPU time, so runs are deterministic; about
-1.2-1.6 ms per iteration with 1-3 obstacles, a warm solve about 25-30 ms median, so a
-trigger stays within the sample time). Starts, first that keeps N wins: a feasible re-timed
+iterations are used: iteration caps rather than CPU time, so runs are deterministic, and a
+trigger stays within the sample time). Opti only models the problem: each solve calls its
+``nlpsol`` Function directly (:class:`DirectNLP`), without Opti's per-solve bookkeeping. Starts, first that keeps N wins: a feasible re-timed
 plan from the rescaling QP if any (the NLP re-optimises *its* window and rejoins it), the
 previous solution shifted to the new start (if recent) or else the plan's own window, and a
 guess pushed around the predicted obstacles. The answer is never trusted as is: the
@@ -65,7 +65,7 @@ from .monitor import verify_plan
 from .types import SUBSTEPS, DecisionContext, Observation, Option, RobotState, Trajectory
 
 __all__ = ["ReplanNLP", "replan_option", "checked_option", "jerk_args", "window_trajectory", "deflected_start",
-           "bspline2_fit", "bspline2", "deadline_callback", "shifted_iterate", "shifted_rows", "BUDGET_STOP",
+           "bspline2_fit", "bspline2", "deadline_callback", "DirectNLP", "shifted_iterate", "shifted_rows", "BUDGET_STOP",
            "BUDGET_SPENT"]
 
 _CACHE: dict = {}
@@ -119,39 +119,36 @@ class ReplanNLP:
             self._build()
         o = self._opti
         if not o.get("warm"):
-            opti = o["opti"]
+            nlp = o["nlp"]
             M, K, S, P = self.M, self.K, self.S, self.P
             Ts = self.Ts
             v = 0.5 * self.robot.max_wheel_speed_mps
             xs = v * Ts * np.arange(M + 1)
-            opti.set_value(o["p0"], [0.0, 0.0, 0.0])
-            opti.set_value(o["u_prev"], [v, v])
-            opti.set_value(o["u_prev2"], [v, v])
-            opti.set_value(o["jlim"], 1e3)
-            opti.set_value(o["obs"], np.full((2 * K, M + 1 + self.n_tail), 50.0))
-            opti.set_value(o["z_step"], 1.0)
-            opti.set_value(o["need2"], np.full(K, 0.25))
+            nlp.set_value("p0", [0.0, 0.0, 0.0])
+            nlp.set_value("u_prev", [v, v])
+            nlp.set_value("u_prev2", [v, v])
+            nlp.set_value("jlim", 1e3)
+            nlp.set_value("obs", np.full((2 * K, M + 1 + self.n_tail), 50.0))
+            nlp.set_value("z_step", 1.0)
+            nlp.set_value("need2", np.full(K, 0.25))
             st = np.zeros((3, S))
             st[0], st[1] = -50.0, -50.0
-            opti.set_value(o["st"], st)
-            opti.set_value(o["box"], [-100.0, 100.0, -100.0, 100.0])
+            nlp.set_value("st", st)
+            nlp.set_value("box", [-100.0, 100.0, -100.0, 100.0])
             xp = v * Ts * (0.4 * M + np.arange(P))
-            opti.set_value(o["z_hi"], float(P - 2 - self.n_tail))
-            opti.set_value(o["plan"], bspline2_fit(np.vstack([xp, 0 * xp, 0 * xp, v + 0 * xp, v + 0 * xp])))
-            opti.set_value(o["z_lo"], 0.0)
-            opti.set_value(o["z_half"], 0.5)
-            opti.set_value(o["ref"], np.vstack([xs, 0 * xs]))
-            opti.set_value(o["w_ref"], 1e-3)
-            opti.set_value(o["loss_per_z"], Ts)
-            opti.set_value(o["fwd_lo"], 0.0)
-            opti.set_initial(o["X"], np.vstack([xs, 0 * xs, 0 * xs]))
-            opti.set_initial(o["U"], np.full((2, M), v))
-            opti.set_initial(o["z"], 0.6 * M)
+            nlp.set_value("z_hi", float(P - 2 - self.n_tail))
+            nlp.set_value("plan", bspline2_fit(np.vstack([xp, 0 * xp, 0 * xp, v + 0 * xp, v + 0 * xp])))
+            nlp.set_value("z_lo", 0.0)
+            nlp.set_value("z_half", 0.5)
+            nlp.set_value("ref", np.vstack([xs, 0 * xs]))
+            nlp.set_value("w_ref", 1e-3)
+            nlp.set_value("loss_per_z", Ts)
+            nlp.set_value("fwd_lo", 0.0)
+            nlp.set_initial("X", np.vstack([xs, 0 * xs, 0 * xs]))
+            nlp.set_initial("U", np.full((2, M), v))
+            nlp.set_initial("z", 0.6 * M)
             with solve_boundary():  # Ctrl-C inside IPOPT stops the run here, not swallowed
-                try:
-                    opti.solve_limited()
-                except RuntimeError:
-                    pass
+                nlp.solve()
             o["warm"] = True
         return self
 
@@ -280,24 +277,25 @@ class ReplanNLP:
                       + 1e4 * (ca.sum1(ca.vec(slack)) + ca.sum1(ca.vec(slack_t))))
         # the decision budget: IPOPT asks this callback after every iteration whether to stop
         stop = deadline_callback(opti.nx, opti.ng, opti.np)
-        opti.solver("ipopt", {"expand": True, "print_time": False, "detect_simple_bounds": True,
-                              "iteration_callback": stop},
-                    {"print_level": 0, "sb": "yes", "max_iter": self.max_iter, "tol": 1e-6, "acceptable_tol": 1e-4,
-                     "acceptable_iter": 5, "mu_strategy": "adaptive", "mu_init": 1e-3,
-                     # the starts are good guesses: do not push them far into the interior
-                     "warm_start_init_point": "yes", "warm_start_bound_push": 1e-6,
-                     "warm_start_mult_bound_push": 1e-6,
-                     "constr_viol_tol": 1e-7,
-                     # MUMPS without its own row/column scaling: same iterates, ~5 % less time
-                     "mumps_scaling": 0, "mumps_permuting_scaling": 0})
+        casadi_opts = {"expand": True, "print_time": False, "detect_simple_bounds": True, "iteration_callback": stop}
+        ipopt_opts = {"print_level": 0, "sb": "yes", "max_iter": self.max_iter, "tol": 1e-6, "acceptable_tol": 1e-4,
+                      "acceptable_iter": 5, "mu_strategy": "adaptive", "mu_init": 1e-3,
+                      # the starts are good guesses: do not push them far into the interior
+                      "warm_start_init_point": "yes", "warm_start_bound_push": 1e-6,
+                      "warm_start_mult_bound_push": 1e-6,
+                      "constr_viol_tol": 1e-7,
+                      # MUMPS without its own row/column scaling: same iterates, ~5 % less time
+                      "mumps_scaling": 0, "mumps_permuting_scaling": 0}
         # initial multipliers of the slack bounds (the rest 0): with all duals 0, IPOPT's warm
         # start gives the slack bounds z = 1e-6, so the first steps in the L1 slacks are huge
         lam0 = np.zeros(opti.ng)
         lam0[slack_rows] = -100.0
-        self._opti = {"opti": opti, "X": X, "U": U, "z": z, "slack": slack, "slack_t": slack_t, "z_step": z_step, "p0": p0, "u_prev": u_prev, "obs": obs,
-                      "need2": need2, "st": st, "box": box, "plan": plan, "z_lo": z_lo, "z_hi": z_hi,
-                      "z_half": z_half, "ref": ref, "w_ref": w_ref, "loss_per_z": loss_per_z, "fwd_lo": fwd_lo,
-                      "lam0": lam0, "u_prev2": u_prev2, "jlim": jlim, "stop": stop, "blocks": tuple(blocks)}
+        variables = {"X": X, "U": U, "z": z, "slack": slack, "slack_t": slack_t}
+        parameters = {"p0": p0, "u_prev": u_prev, "obs": obs, "need2": need2, "st": st, "box": box, "plan": plan,
+                      "z_lo": z_lo, "z_hi": z_hi, "z_half": z_half, "ref": ref, "w_ref": w_ref,
+                      "loss_per_z": loss_per_z, "fwd_lo": fwd_lo, "u_prev2": u_prev2, "jlim": jlim, "z_step": z_step}
+        self._opti = {"nlp": DirectNLP(opti, variables, parameters, {**casadi_opts, "ipopt": ipopt_opts}),
+                      "lam0": lam0, "stop": stop, "blocks": tuple(blocks)}
         _CACHE[key] = self._opti
 
     # -- solve
@@ -336,7 +334,7 @@ class ReplanNLP:
         if self._opti is None:
             self._build()
         o = self._opti
-        opti = o["opti"]
+        nlp = o["nlp"]
         Ts, M, K = self.Ts, self.M, self.K
         NT = self.n_tail
         pose0 = np.asarray(pose0, dtype=float)
@@ -346,18 +344,18 @@ class ReplanNLP:
         obs_par = np.empty((2 * K, M + 1 + NT))
         obs_par[0::2], obs_par[1::2] = pred[:, :, 0], pred[:, :, 1]
         b = scenario.bounds_m
-        opti.set_value(o["p0"], pose0)
-        opti.set_value(o["u_prev"], np.asarray(u_prev, dtype=float))
-        opti.set_value(o["u_prev2"], np.asarray(u_prev if u_prev2 is None else u_prev2, dtype=float))
-        opti.set_value(o["jlim"], self.jerk_step if jerk_limited else 1e3)
-        opti.set_value(o["obs"], obs_par)
+        nlp.set_value("p0", pose0)
+        nlp.set_value("u_prev", np.asarray(u_prev, dtype=float))
+        nlp.set_value("u_prev2", np.asarray(u_prev if u_prev2 is None else u_prev2, dtype=float))
+        nlp.set_value("jlim", self.jerk_step if jerk_limited else 1e3)
+        nlp.set_value("obs", obs_par)
         need_k = np.full(K, float(need_m))
         if obs.excess_m is not None:
             need_k[:len(obs.excess_m)] += np.asarray(obs.excess_m, dtype=float)
-        opti.set_value(o["need2"], need_k**2)
-        opti.set_value(o["box"], np.array([b[0] + 1e-3, b[1] - 1e-3, b[2] + 1e-3, b[3] - 1e-3]))
-        opti.set_value(o["w_ref"], 1e-3)
-        opti.set_value(o["fwd_lo"], -2.0 * self.robot.max_wheel_speed_mps if reverse else 0.0)
+        nlp.set_value("need2", need_k**2)
+        nlp.set_value("box", np.array([b[0] + 1e-3, b[1] - 1e-3, b[2] + 1e-3, b[3] - 1e-3]))
+        nlp.set_value("w_ref", 1e-3)
+        nlp.set_value("fwd_lo", -2.0 * self.robot.max_wheel_speed_mps if reverse else 0.0)
 
         starts_in = []
         continued = []
@@ -401,15 +399,15 @@ class ReplanNLP:
                 z_g = (tau_e_g - tau_a) / dz
             z_g = float(np.clip(z_g, 1.0, z_hi))
             d2 = self._obstacle_d2(X_g, obs_par[:, :M + 1])
-            opti.set_initial(o["X"], X_g)
-            opti.set_initial(o["U"], U_g)
-            opti.set_initial(o["z"], z_g)
-            opti.set_initial(o["slack"], np.maximum(need_k[:, None]**2 - d2, 0.0) + 1e-4)
+            nlp.set_initial("X", X_g)
+            nlp.set_initial("U", U_g)
+            nlp.set_initial("z", z_g)
+            nlp.set_initial("slack", np.maximum(need_k[:, None]**2 - d2, 0.0) + 1e-4)
             tail = base.sample(tau_a + dz * (z_g + (Ts / dz) * np.arange(1, NT + 1)))[:, :2]
             d2t = np.sum((tail[None] - pred[:, M + 1:]) ** 2, axis=2)
-            opti.set_initial(o["slack_t"], np.maximum(need_k[:, None]**2 - d2t, 0.0) + 1e-4)
+            nlp.set_initial("slack_t", np.maximum(need_k[:, None]**2 - d2t, 0.0) + 1e-4)
             lam_init = duals.get(name, o["lam0"])
-            opti.set_initial(opti.lam_g, lam_init)
+            nlp.lam_g0 = np.asarray(lam_init, dtype=float)
             if clock() >= deadline_s:
                 # no time left for even one iteration: the start itself is the iterate, continued next time
                 status, conv, its, n_it = BUDGET_SPENT, False, {}, 0
@@ -418,21 +416,16 @@ class ReplanNLP:
                 stop.deadline_s, stop.clock = deadline_s, clock
                 with solve_boundary():  # Ctrl-C inside IPOPT stops the run here, not swallowed
                     try:
-                        opti.solve_limited()
-                    except RuntimeError:  # a failed solve (e.g. locally infeasible): read the last iterate
-                        pass
+                        stats = nlp.solve()
                     finally:
                         stop.deadline_s = math.inf
-                stats = opti.stats()
                 status = stats.get("return_status", "")
                 conv = status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
                 its, n_it = stats.get("iterations", {}), int(stats.get("iter_count", -1))
-                val = opti.debug.value
-                Xs = np.array(val(o["X"])).reshape(3, M + 1)
-                Us = np.array(val(o["U"])).reshape(2, M)
-                zs = float(val(o["z"]))
-                slack = max(float(np.max(np.array(val(o["slack"])))), float(np.max(np.array(val(o["slack_t"])))))
-                lam = np.array(val(opti.lam_g)).reshape(-1) if self.warm_duals else None
+                Xs, Us = nlp.value("X"), nlp.value("U")
+                zs = float(nlp.value("z")[0, 0])
+                slack = max(float(np.max(nlp.value("slack"))), float(np.max(nlp.value("slack_t"))))
+                lam = nlp.lam_g() if self.warm_duals else None
             tau_e = tau_a + zs * dz
             # an iterate stopped early (CPU time) that is feasible is usable too: the answer is
             # checked independently afterwards (integration, limits, certificate, clearance)
@@ -475,7 +468,7 @@ class ReplanNLP:
         start and covering the tail after the latest rejoin), the static obstacles near its
         window, and the planned positions. Returns ``(tau_a, dz, z_hi, heading shift)``."""
         o = self._opti
-        opti = o["opti"]
+        nlp = o["nlp"]
         Ts, M, S, P, NT = self.Ts, self.M, self.S, self.P, self.n_tail
         T_w = M * Ts
         lo = t_start + 0.1 * T_w
@@ -488,12 +481,12 @@ class ReplanNLP:
         th_now = base.sample(t_start)[0, 2]
         shift = 2 * math.pi * round((th_now - pose0[2]) / (2 * math.pi))
         vr_p, vl_p = body_to_wheel_speeds(Sp[:, 3], Sp[:, 4], base.wheel_base_m)
-        opti.set_value(o["plan"], bspline2_fit(np.vstack([Sp[:, 0], Sp[:, 1], Sp[:, 2] - shift, vr_p, vl_p])))
-        opti.set_value(o["z_lo"], 1.0)
-        opti.set_value(o["z_hi"], float(z_hi))
-        opti.set_value(o["z_step"], Ts / dz)
-        opti.set_value(o["z_half"], 0.5 * Ts / dz)
-        opti.set_value(o["loss_per_z"], dz)
+        nlp.set_value("plan", bspline2_fit(np.vstack([Sp[:, 0], Sp[:, 1], Sp[:, 2] - shift, vr_p, vl_p])))
+        nlp.set_value("z_lo", 1.0)
+        nlp.set_value("z_hi", float(z_hi))
+        nlp.set_value("z_step", Ts / dz)
+        nlp.set_value("z_half", 0.5 * Ts / dz)
+        nlp.set_value("loss_per_z", dz)
         st = np.zeros((3, S))
         st[0] = pose0[0] - 50.0 - 5.0 * np.arange(S)
         st[1] = pose0[1] - 50.0
@@ -513,9 +506,9 @@ class ReplanNLP:
             st[0, :len(order)] = c[order, 0]
             st[1, :len(order)] = c[order, 1]
             st[2, :len(order)] = rad[order]
-        opti.set_value(o["st"], st)
+        nlp.set_value("st", st)
         Sn = base.sample(t_start + Ts * np.arange(M + 1))
-        opti.set_value(o["ref"], np.vstack([Sn[:, 0], Sn[:, 1]]))
+        nlp.set_value("ref", np.vstack([Sn[:, 0], Sn[:, 1]]))
         return tau_a, dz, z_hi, shift
 
     def _guess_from(self, traj: Trajectory, t_start, pose0, shift):
@@ -539,6 +532,60 @@ class ReplanNLP:
         K = obs_par.shape[0] // 2
         return np.stack([(X_g[0, 1:] - obs_par[2 * k, 1:]) ** 2 + (X_g[1, 1:] - obs_par[2 * k + 1, 1:]) ** 2
                          for k in range(K)])
+
+
+class DirectNLP:
+    """The window NLP's IPOPT solver, called directly: the problem is modelled with
+    :class:`casadi.Opti` (readable constraints), but each solve calls the ``nlpsol``
+    Function on argument vectors kept here, skipping Opti's per-solve bookkeeping (a
+    noticeable share of a warm solve); the iterates are the same. Parameters and initial values
+    are written by name (:meth:`set_value`, :meth:`set_initial`, :attr:`lam_g0`), results
+    read by name (:meth:`value`, :meth:`lam_g`) after :meth:`solve`."""
+
+    def __init__(self, opti, variables: dict, parameters: dict, options: dict):
+        import casadi as ca
+
+        self.solver = ca.nlpsol("window_nlp", "ipopt", {"x": opti.x, "p": opti.p, "f": opti.f, "g": opti.g}, options)
+        self.bounds = ca.Function("window_bounds", [opti.p], [opti.lbg, opti.ubg])
+        self.x_index = {n: (_positions(v, opti.x), v.shape) for n, v in variables.items()}
+        self.p_index = {n: _positions(v, opti.p) for n, v in parameters.items()}
+        self.p = np.zeros(opti.p.numel())
+        self.x0 = np.zeros(opti.x.numel())
+        self.lam_g0 = np.zeros(opti.ng)
+        self.result: dict | None = None
+
+    def set_value(self, name: str, value) -> None:
+        """A parameter's value (any array of its shape, or a scalar for all its entries)."""
+        self.p[self.p_index[name]] = np.ravel(np.asarray(value, dtype=float), order="F")
+
+    def set_initial(self, name: str, value) -> None:
+        """A variable's initial value (as :meth:`set_value`)."""
+        self.x0[self.x_index[name][0]] = np.ravel(np.asarray(value, dtype=float), order="F")
+
+    def solve(self) -> dict:
+        """One IPOPT run from the current arguments; returns the solver's statistics."""
+        lbg, ubg = self.bounds(self.p)
+        self.result = self.solver(x0=self.x0, p=self.p, lbg=lbg, ubg=ubg, lam_g0=self.lam_g0)
+        return self.solver.stats()
+
+    def value(self, name: str) -> np.ndarray:
+        """A variable's value in the last result, in its own shape (2-D)."""
+        idx, shape = self.x_index[name]
+        return np.asarray(self.result["x"]).reshape(-1)[idx].reshape(shape, order="F")
+
+    def lam_g(self) -> np.ndarray:
+        """The constraint multipliers of the last result."""
+        return np.asarray(self.result["lam_g"]).reshape(-1)
+
+
+def _positions(symbol, stacked) -> np.ndarray:
+    """Where the entries of ``symbol`` (column-major) sit in Opti's stacked vector ``stacked``."""
+    import casadi as ca
+
+    rows, cols = ca.jacobian(ca.vec(symbol), stacked).sparsity().get_triplet()
+    out = np.empty(len(rows), dtype=int)
+    out[np.asarray(rows)] = cols
+    return out
 
 
 #: IPOPT's status when the decision budget's callback stopped it, and ours when no time was left to start
