@@ -152,6 +152,13 @@ class ReplanNLP:
             o["warm"] = True
         return self
 
+    @property
+    def problem(self) -> "DirectNLP":
+        """The built NLP: its Opti model, parameters, variables and IPOPT solver."""
+        if self._opti is None:
+            self._build()
+        return self._opti["nlp"]
+
     # -- build
     def _build(self):
         key = (self.robot, self.M, self.K, self.S, self.P, self.n_tail, self.max_iter)
@@ -545,6 +552,7 @@ class DirectNLP:
     def __init__(self, opti, variables: dict, parameters: dict, options: dict):
         import casadi as ca
 
+        self.opti, self.variables, self.parameters, self.options = opti, variables, parameters, options
         self.solver = ca.nlpsol("window_nlp", "ipopt", {"x": opti.x, "p": opti.p, "f": opti.f, "g": opti.g}, options)
         self.bounds = ca.Function("window_bounds", [opti.p], [opti.lbg, opti.ubg])
         self.x_index = {n: (_positions(v, opti.x), v.shape) for n, v in variables.items()}
