@@ -159,3 +159,14 @@ def test_direct_solver_reads_and_writes_opti_variables_by_name():
     opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes"})
     sol = opti.solve()
     np.testing.assert_allclose(nlp.value("A"), sol.value(A), atol=1e-7)
+
+
+def test_a_refused_solve_is_a_failed_start_not_an_exception(case):
+    """Arguments CasADi refuses (here a NaN safety distance) end the start with status
+    Solver_Error and no iterate kept: the result does not keep N, and nothing is raised."""
+    sc, traj, ctx, t0, obs = case
+    nlp = ctx.nlp
+    res = nlp.solve(traj, obs, t0, traj.sample(t0)[0, :3], (0.2, 0.2), float("nan"), sc)
+    assert not res["ok"] and not res["converged"]
+    assert {s["status"] for s in res["starts"]} == {"Solver_Error"}
+    nlp.last = nlp.cont = None  # the shared NLP leaves no state behind for the other tests

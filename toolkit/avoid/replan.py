@@ -571,9 +571,15 @@ class DirectNLP:
         self.x0[self.x_index[name][0]] = np.ravel(np.asarray(value, dtype=float), order="F")
 
     def solve(self) -> dict:
-        """One IPOPT run from the current arguments; returns the solver's statistics."""
+        """One IPOPT run from the current arguments; returns the solver's statistics. Arguments
+        CasADi refuses (a NaN, say) give status ``Solver_Error``, no iterations, and the start as
+        the result."""
         lbg, ubg = self.bounds(self.p)
-        self.result = self.solver(x0=self.x0, p=self.p, lbg=lbg, ubg=ubg, lam_g0=self.lam_g0)
+        try:
+            self.result = self.solver(x0=self.x0, p=self.p, lbg=lbg, ubg=ubg, lam_g0=self.lam_g0)
+        except RuntimeError:
+            self.result = {"x": self.x0.copy(), "lam_g": self.lam_g0.copy(), "f": math.nan}
+            return {"return_status": SOLVER_ERROR, "iter_count": 0, "iterations": {}, "success": False}
         return self.solver.stats()
 
     def value(self, name: str) -> np.ndarray:
@@ -596,6 +602,8 @@ def _positions(symbol, stacked) -> np.ndarray:
     return out
 
 
+#: the status of a solve whose arguments CasADi refused (no iterate)
+SOLVER_ERROR = "Solver_Error"
 #: IPOPT's status when the decision budget's callback stopped it, and ours when no time was left to start
 BUDGET_STOP = "User_Requested_Stop"
 BUDGET_SPENT = "Decision_Budget_Spent"
