@@ -36,9 +36,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from toolkit.avoid import replan, study  # noqa: E402
-from toolkit.avoid.simulator import run_avoidance  # noqa: E402
-from toolkit.timing import validate_robot  # noqa: E402
+from toolkit import DirectNLP, ReplanNLP, bspline2, run_encounters  # noqa: E402
 
 SCENES = tuple(str(ROOT / "data" / n) for n in ("paper_experiment1.json", "sparse_3.json", "cluttered_28.json"))
 SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
@@ -47,7 +45,7 @@ SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 def record(n_encounters: int) -> list[tuple]:
     """(ReplanNLP, x0, p, lam_g0) of every window-NLP solve in the first encounters."""
     seen, owner = [], []
-    solve_nlp, solve_direct = replan.ReplanNLP.solve, replan.DirectNLP.solve
+    solve_nlp, solve_direct = ReplanNLP.solve, DirectNLP.solve
 
     def outer(self, *args, **kw):
         owner.append(self)
@@ -61,14 +59,11 @@ def record(n_encounters: int) -> list[tuple]:
             seen.append((owner[-1], self.x0.copy(), self.p.copy(), self.lam_g0.copy()))
         return solve_direct(self)
 
-    replan.ReplanNLP.solve, replan.DirectNLP.solve = outer, inner
-    try:
-        for i in range(n_encounters):
-            name, obstacles = study.make_encounter(SCENES, i, 0)
-            sc, nominal = study.scene(name)
-            run_avoidance(sc.with_changes(moving_obstacles=obstacles), nominal=nominal, strategy="auto")
+    ReplanNLP.solve, DirectNLP.solve = outer, inner
+    try:  # in this process (workers=1), so that the solves are seen
+        run_encounters(n_encounters, SCENES, seed=0, strategies=("auto",), workers=1)
     finally:
-        replan.ReplanNLP.solve, replan.DirectNLP.solve = solve_nlp, solve_direct
+        ReplanNLP.solve, DirectNLP.solve = solve_nlp, solve_direct
     return seen
 
 
@@ -166,7 +161,7 @@ class FatropPath:
                               s[4:6])
 
         def spline(row, z):
-            return ca.mtimes(q["plan"][row, :], ca.vertcat(*[replan.bspline2(z - i, ca) for i in range(P)]))
+            return ca.mtimes(q["plan"][row, :], ca.vertcat(*[bspline2(z - i, ca) for i in range(P)]))
 
         def static_rows(s):
             for j in range(S):
@@ -308,10 +303,9 @@ def main(argv=None):
     print(f"the stage-wise form at direct's answers: objective differs by at most {gaps[:, 0].max():.1e}, "
           f"constraints violated by at most {gaps[:, 1].max():.1e} where IPOPT converged (its tolerances: 1e-7, or 1e-2 at an acceptable level)")
     print("\nIPOPT time per iteration against the window length (1 obstacle, the throw-away problem of prepare())")
-    sc, _ = study.scene(SCENES[0])
-    robot = validate_robot(sc.robot)
+    robot = instances[0][0].robot
     for window_s in (8.0, 4.0, 2.0):
-        r = replan.ReplanNLP(robot, n_obstacles=1, window_s=window_s).prepare()
+        r = ReplanNLP(robot, n_obstacles=1, window_s=window_s).prepare()
         nlp = r.problem
         ts, its = [], []
         for _ in range(5):

@@ -32,6 +32,7 @@ _EXPORTS = {
     "run_avoidance": "avoid.simulator", "nominal_trajectory": "avoid.nominal", "random_encounter": "avoid.study",
     "AvoidanceController": "avoid.controller", "AvoidanceSettings": "avoid.types",
     "run_encounters": "avoid.study", "encounter_table": "avoid.study", "STUDY_STRATEGIES": "avoid.study",
+    "ReplanNLP": "avoid.replan", "DirectNLP": "avoid.replan", "bspline2": "avoid.replan",
     "draw_scenario": "plot", "draw_grid": "plot", "plot_paths": "plot", "plot_convergence": "plot",
     "plot_wheel_profile": "plot",
     "plot_avoidance": "avoid.plot", "plot_snapshots": "avoid.plot",
