@@ -159,3 +159,37 @@ def test_direct_solver_reads_and_writes_opti_variables_by_name():
     opti.solver("ipopt", {"print_time": False}, {"print_level": 0, "sb": "yes"})
     sol = opti.solve()
     np.testing.assert_allclose(nlp.value("A"), sol.value(A), atol=1e-7)
+
+
+def test_direct_solver_refuses_a_value_of_the_wrong_shape():
+    """Opti refuses a (3, 2) value for a (2, 3) parameter; DirectNLP, which writes the entries
+    column-major into one vector itself, must too (a transposed matrix of the same size would
+    otherwise land scrambled), while vectors may come in any orientation."""
+    import casadi as ca
+
+    from toolkit.avoid.replan import DirectNLP
+    from toolkit.errors import InputError
+
+    opti = ca.Opti()
+    A = opti.variable(2, 3)
+    w = opti.variable(3)
+    target = opti.parameter(2, 3)
+    c = opti.parameter(3)
+    opti.minimize(ca.sumsqr(A - target) + ca.sumsqr(w - c))
+    nlp = DirectNLP(opti, {"A": A, "w": w}, {"target": target, "c": c}, {"print_time": False,
+                                                                         "ipopt": {"print_level": 0, "sb": "yes"}})
+    goal = np.arange(1.0, 7.0).reshape(2, 3)
+    nlp.set_value("target", goal)
+    before = nlp.p.copy()
+    with pytest.raises(InputError, match="target"):
+        nlp.set_value("target", goal.T)
+    with pytest.raises(InputError, match="A"):
+        nlp.set_initial("A", np.zeros((3, 2)))
+    with pytest.raises(InputError, match="target"):
+        nlp.set_value("target", goal.reshape(-1))  # a flat matrix: which order?
+    np.testing.assert_array_equal(nlp.p, before)  # nothing written
+    for c_value in ([1.0, 2.0, 3.0], np.array([[1.0], [2.0], [3.0]]), np.array([[1.0, 2.0, 3.0]])):
+        nlp.set_value("c", c_value)
+        nlp.solve()
+        np.testing.assert_allclose(nlp.value("w").reshape(-1), [1.0, 2.0, 3.0], atol=1e-7)
+    np.testing.assert_allclose(nlp.value("A"), goal, atol=1e-7)

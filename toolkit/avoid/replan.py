@@ -58,6 +58,7 @@ import time
 
 import numpy as np
 
+from ..errors import InputError
 from ..interrupt import solve_boundary
 from ..geometry import certify, polyline_point_distance
 from ..kinematics import arc_commands, body_to_wheel_speeds, integrate_arcs
@@ -563,12 +564,14 @@ class DirectNLP:
         self.result: dict | None = None
 
     def set_value(self, name: str, value) -> None:
-        """A parameter's value (any array of its shape, or a scalar for all its entries)."""
-        self.p[self.p_index[name]] = np.ravel(np.asarray(value, dtype=float), order="F")
+        """A parameter's value (an array of its shape, a vector's as a flat array, or a scalar
+        for all its entries; any other shape is refused, as Opti's ``set_value`` does)."""
+        self.p[self.p_index[name]] = _column_major(name, value, self.parameters[name].shape)
 
     def set_initial(self, name: str, value) -> None:
         """A variable's initial value (as :meth:`set_value`)."""
-        self.x0[self.x_index[name][0]] = np.ravel(np.asarray(value, dtype=float), order="F")
+        idx, shape = self.x_index[name]
+        self.x0[idx] = _column_major(name, value, shape)
 
     def solve(self) -> dict:
         """One IPOPT run from the current arguments; returns the solver's statistics."""
@@ -584,6 +587,17 @@ class DirectNLP:
     def lam_g(self) -> np.ndarray:
         """The constraint multipliers of the last result."""
         return np.asarray(self.result["lam_g"]).reshape(-1)
+
+
+def _column_major(name: str, value, shape: tuple) -> np.ndarray:
+    """``value`` flattened column-major for a symbol of ``shape``; a transposed matrix of the
+    same size would silently scramble the entries, so only the symbol's own shape, a scalar,
+    or a vector in any orientation is accepted."""
+    a = np.asarray(value, dtype=float)
+    vector = 1 in shape and a.size == shape[0] * shape[1] and a.ndim <= 2 and (a.ndim < 2 or 1 in a.shape)
+    if not (a.size == 1 or tuple(a.shape) == tuple(shape) or vector):
+        raise InputError(f"{name}: a value of shape {a.shape} for a {shape[0]}x{shape[1]} symbol")
+    return np.ravel(a, order="F")
 
 
 def _positions(symbol, stacked) -> np.ndarray:
