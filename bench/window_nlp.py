@@ -17,14 +17,20 @@
    Prints the median time per solve, the iterations, the time per iteration, the ratio to
    ``direct``, and how many instances end with every obstacle slack at zero (the
    controller's "keeps N" test) and an objective no worse than ``direct``'s.
+   Also, the converse check: the Opti form's constraints at fatrop's converged answers
+   (the objective and constraints of the stage-wise form at IPOPT's answers alone cannot
+   reveal a constraint that is missing or looser there).
 3. IPOPT's time per iteration against the window's length (8, 4, 2 s; one obstacle), on
-   the throw-away problem each NLP solves when prepared.
+   the throw-away problem each NLP solves when prepared (measured before the recording, which
+   would leave its last instance in the cached 8 s NLP): its iterations and fastest solve
+   too, since with a few iterations the per-solve costs weigh in the ratio.
 
 Run: python bench/window_nlp.py [--encounters 10] [--repeat 3]
 """
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import sys
@@ -213,6 +219,7 @@ class FatropPath:
                                  "fatrop": {"print_level": 0, "max_iter": rnlp.max_iter}})
         self.bounds = ca.Function("bounds", [pvec], [ca.vertcat(*lbg), ca.vertcat(*ubg)])
         self.fg = ca.Function("fg", [ca.vertcat(*xs), pvec], [f, ca.vertcat(*g)])
+        self.g_opti = ca.Function("g_opti", [nlp.opti.x, nlp.opti.p], [nlp.opti.g])
         self.lbx, self.ubx = np.array(lbx), np.array(ubx)
         self.M, self.K, self.NT = M, K, NT
 
@@ -229,6 +236,33 @@ class FatropPath:
             if k < M:
                 out += [*U[:, k], *SL[:, k]] + (list(ST.T.reshape(-1)) if k == M - 1 else [])
         return np.array(out), np.concatenate([pv[n].reshape(-1, order="F") for n in self.par_order])
+
+    def opti_point(self, x) -> np.ndarray:
+        """A stage-wise point as a point of the Opti form (the inverse of :meth:`staged`)."""
+        nlp, M, K, NT = self.nlp, self.M, self.K, self.NT
+        X, U, SL, ST = np.zeros((3, M + 1)), np.zeros((2, M)), np.zeros((K, M)), np.zeros((K, NT))
+        i = 0
+        for k in range(M + 1):
+            X[:, k] = x[i:i + 3]
+            i += 8
+            if k < M:
+                nu = 2 + K + (K * NT if k == M - 1 else 0)
+                U[:, k], SL[:, k] = x[i:i + 2], x[i + 2:i + 2 + K]
+                if k == M - 1:
+                    ST = x[i + 2 + K:i + nu].reshape(NT, K).T
+                i += nu
+        out = np.zeros(nlp.x0.size)
+        for name, value in {"X": X, "U": U, "z": x[3], "slack": SL, "slack_t": ST}.items():
+            out[nlp.x_index[name][0]] = np.ravel(value, order="F")
+        return out
+
+    def opti_violation(self, x, p) -> float:
+        """The largest violation of the Opti form's constraints at a stage-wise point: the
+        converse of :meth:`check` (a constraint missing or looser in the stage-wise form never
+        shows as a violation at IPOPT's answers, but shows here, at fatrop's)."""
+        g = np.asarray(self.g_opti(self.opti_point(x), p)).reshape(-1)
+        lbg, ubg = (np.asarray(a).reshape(-1) for a in self.nlp.bounds(p))
+        return float(np.max(np.maximum(lbg - g, g - ubg), initial=0.0))
 
     def check(self, x_vec, p, f_ref):
         """The stage-wise problem at another solver's answer: |f - f_ref| and the largest
@@ -247,6 +281,7 @@ class FatropPath:
         res = self.solver(x0=guess, p=pvec, lbx=self.lbx, ubx=self.ubx, lbg=lbg, ubg=ubg)
         st = self.solver.stats()
         x = np.asarray(res["x"]).reshape(-1)
+        self.last_x, self.last_success = x, bool(st["success"])
         slack, i = [], 0
         for k in range(M):
             nu = 2 + K + (K * NT if k == M - 1 else 0)
@@ -268,6 +303,7 @@ def compare(instances, repeat: int):
     times = {m: [[] for _ in instances] for m in paths}
     out = {m: [None] * len(instances) for m in paths}
     gaps = []  # the fatrop form evaluated at IPOPT's answers: same objective, IPOPT's feasibility
+    converse = []  # the Opti form's constraints at fatrop's converged answers
     for rnlp, x0, p, lam in instances:
         key = id(rnlp.problem)
         f_ref = paths["direct"][key].solve(x0, p, lam)[2]
@@ -280,7 +316,29 @@ def compare(instances, repeat: int):
                 t0 = time.perf_counter()
                 out[m][j] = paths[m][id(rnlp.problem)].solve(x0, p, lam)
                 times[m][j].append(time.perf_counter() - t0)
-    return times, out, np.array(gaps)
+                fp = paths[m][id(rnlp.problem)]
+                if m == "fatrop" and _ == repeat - 1 and fp.last_success:
+                    converse.append(fp.opti_violation(fp.last_x, p))
+    return times, out, np.array(gaps), np.array(converse)
+
+
+def window_iterations(repeat: int = 5) -> list[str]:
+    """IPOPT on the throw-away problem of prepare() for windows of 8, 4 and 2 s (one obstacle):
+    iterations, fastest solve (ms) and that time per iteration, one line per window."""
+    sc, _ = study.scene(SCENES[0])
+    robot = validate_robot(sc.robot)
+    lines = []
+    for window_s in (8.0, 4.0, 2.0):
+        r = replan.ReplanNLP(robot, n_obstacles=1, window_s=window_s).prepare()
+        nlp = r.problem
+        best, its = math.inf, 0
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            its = nlp.solve()["iter_count"]
+            best = min(best, time.perf_counter() - t0)
+        lines.append(f"  window {window_s:3.0f} s ({r.M} nodes, {nlp.x0.size} variables, {nlp.lam_g0.size} constraints): "
+                     f"{its} iterations, {1e3 * best:.2f} ms per solve, {1e3 * best / max(its, 1):.3f} ms per iteration")
+    return lines
 
 
 def main(argv=None):
@@ -290,8 +348,11 @@ def main(argv=None):
     a = ap.parse_args(argv)
     t_start = time.perf_counter()
     load0 = os.getloadavg()
+    # before the recording: the 8 s, 1-obstacle NLP is the controller's cached one, whose
+    # vectors would afterwards hold the last recorded instance instead of the throw-away problem
+    per_window = window_iterations()
     instances = record(a.encounters)
-    times, out, gaps = compare(instances, a.repeat)
+    times, out, gaps, converse = compare(instances, a.repeat)
     direct_med = statistics.median(min(t) for t in times["direct"])
     print(f"bench/window_nlp.py --encounters {a.encounters} --repeat {a.repeat}: {len(instances)} window-NLP solves "
           f"recorded (strategy auto, no budget); load average before {load0[0]:.1f}, after {os.getloadavg()[0]:.1f}")
@@ -307,19 +368,12 @@ def main(argv=None):
               f"{ok:4d}/{len(best):<3d} {no_worse:6d}/{len(best)}")
     print(f"the stage-wise form at direct's answers: objective differs by at most {gaps[:, 0].max():.1e}, "
           f"constraints violated by at most {gaps[:, 1].max():.1e} where IPOPT converged (its tolerances: 1e-7, or 1e-2 at an acceptable level)")
-    print("\nIPOPT time per iteration against the window length (1 obstacle, the throw-away problem of prepare())")
-    sc, _ = study.scene(SCENES[0])
-    robot = validate_robot(sc.robot)
-    for window_s in (8.0, 4.0, 2.0):
-        r = replan.ReplanNLP(robot, n_obstacles=1, window_s=window_s).prepare()
-        nlp = r.problem
-        ts, its = [], []
-        for _ in range(5):
-            t0 = time.perf_counter()
-            its.append(nlp.solve()["iter_count"])
-            ts.append(time.perf_counter() - t0)
-        print(f"  window {window_s:3.0f} s ({r.M} nodes, {nlp.x0.size} variables, {nlp.lam_g0.size} constraints): "
-              f"{1e3 * sum(ts) / sum(its):.3f} ms per iteration")
+    print(f"the Opti form at fatrop's {len(converse)} converged answers: constraints violated by at most "
+          f"{converse.max(initial=0.0):.1e} (a constraint missing or looser in the stage-wise form would show here)")
+    print("\nIPOPT time per iteration against the window length (1 obstacle, the throw-away problem of prepare(), "
+          "fastest of 5; its few iterations carry the per-solve costs too)")
+    for line in per_window:
+        print(line)
     print(f"({time.perf_counter() - t_start:.0f} s)")
 
 
