@@ -25,7 +25,10 @@
    would leave its last instance in the cached 8 s NLP): its iterations and fastest solve
    too, since with a few iterations the per-solve costs weigh in the ratio.
 
-Run: python bench/window_nlp.py [--encounters 10] [--repeat 3]
+``--nlp-window``: the controller's NLP window in the recorded runs (default its own, 8 s):
+the solves it really makes with a shorter window (other instances: the runs differ).
+
+Run: python bench/window_nlp.py [--encounters 10] [--repeat 3] [--nlp-window 4]
 """
 from __future__ import annotations
 
@@ -50,8 +53,9 @@ SCENES = tuple(str(ROOT / "data" / n) for n in ("paper_experiment1.json", "spars
 SOLVED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
 
-def record(n_encounters: int) -> list[tuple]:
-    """(ReplanNLP, x0, p, lam_g0) of every window-NLP solve in the first encounters."""
+def record(n_encounters: int, nlp_window_s: float | None = None) -> list[tuple]:
+    """(ReplanNLP, x0, p, lam_g0) of every window-NLP solve in the first encounters, the
+    controller's NLP window ``nlp_window_s`` (s; None: its default)."""
     seen, owner = [], []
     solve_nlp, solve_direct = replan.ReplanNLP.solve, replan.DirectNLP.solve
 
@@ -72,7 +76,8 @@ def record(n_encounters: int) -> list[tuple]:
         for i in range(n_encounters):
             name, obstacles = study.make_encounter(SCENES, i, 0)
             sc, nominal = study.scene(name)
-            run_avoidance(sc.with_changes(moving_obstacles=obstacles), nominal=nominal, strategy="auto")
+            run_avoidance(sc.with_changes(moving_obstacles=obstacles), nominal=nominal, strategy="auto",
+                          nlp_window_s=nlp_window_s)
     finally:
         replan.ReplanNLP.solve, replan.DirectNLP.solve = solve_nlp, solve_direct
     return seen
@@ -345,16 +350,19 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--encounters", type=int, default=10, help="encounters whose NLP solves are recorded")
     ap.add_argument("--repeat", type=int, default=3, help="solves of each instance per solver (median)")
+    ap.add_argument("--nlp-window", type=float, default=None,
+                    help="the controller's NLP window (s) in the recorded runs (default: its own, 8 s)")
     a = ap.parse_args(argv)
     t_start = time.perf_counter()
     load0 = os.getloadavg()
     # before the recording: the 8 s, 1-obstacle NLP is the controller's cached one, whose
     # vectors would afterwards hold the last recorded instance instead of the throw-away problem
     per_window = window_iterations()
-    instances = record(a.encounters)
+    instances = record(a.encounters, a.nlp_window)
     times, out, gaps, converse = compare(instances, a.repeat)
     direct_med = statistics.median(min(t) for t in times["direct"])
-    print(f"bench/window_nlp.py --encounters {a.encounters} --repeat {a.repeat}: {len(instances)} window-NLP solves "
+    window = "" if a.nlp_window is None else f" --nlp-window {a.nlp_window:g}"
+    print(f"bench/window_nlp.py --encounters {a.encounters} --repeat {a.repeat}{window}: {len(instances)} window-NLP solves "
           f"recorded (strategy auto, no budget); load average before {load0[0]:.1f}, after {os.getloadavg()[0]:.1f}")
     print(f"{'solver':8s} {'median ms':>9s} {'iterations':>10s} {'ms/iter':>8s} {'vs direct':>9s} {'keeps N':>8s} "
           f"{'f <= direct':>11s}")
