@@ -193,3 +193,28 @@ def test_direct_solver_refuses_a_value_of_the_wrong_shape():
         nlp.solve()
         np.testing.assert_allclose(nlp.value("w").reshape(-1), [1.0, 2.0, 3.0], atol=1e-7)
     np.testing.assert_allclose(nlp.value("A"), goal, atol=1e-7)
+
+
+def test_direct_solver_refuses_a_model_with_an_unnamed_parameter():
+    """Opti would not solve with a parameter never set; DirectNLP, whose parameter vector starts
+    at 0, must refuse a model whose parameters are not all named (e.g. one added to the model
+    but not to the dict), instead of solving with 0 there."""
+    import casadi as ca
+
+    from toolkit.avoid.replan import DirectNLP
+    from toolkit.errors import InputError
+
+    opti = ca.Opti()
+    x = opti.variable()
+    a, b = opti.parameter(), opti.parameter(2)
+    opti.minimize((x - a) ** 2 + ca.sumsqr(b) * x ** 2)
+    opts = {"print_time": False, "ipopt": {"print_level": 0, "sb": "yes"}}
+    with pytest.raises(InputError, match="parameters"):
+        DirectNLP(opti, {"x": x}, {"a": a}, opts)
+    with pytest.raises(InputError, match="parameters"):
+        DirectNLP(opti, {"x": x}, {"a": a, "b": b, "again": a}, opts)
+    nlp = DirectNLP(opti, {"x": x}, {"a": a, "b": b}, opts)
+    nlp.set_value("a", 2.0)
+    nlp.set_value("b", [1.0, 0.0])
+    nlp.solve()
+    assert abs(float(nlp.value("x")[0, 0]) - 1.0) < 1e-7  # argmin (x - 2)^2 + x^2

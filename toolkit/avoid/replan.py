@@ -558,6 +558,11 @@ class DirectNLP:
         self.bounds = ca.Function("window_bounds", [opti.p], [opti.lbg, opti.ubg])
         self.x_index = {n: (_positions(v, opti.x), v.shape) for n, v in variables.items()}
         self.p_index = {n: _positions(v, opti.p) for n, v in parameters.items()}
+        # Opti refused to solve with a parameter never set; here it would silently stay 0
+        named = np.sort(np.concatenate([np.zeros(0, dtype=int), *self.p_index.values()]))
+        if not np.array_equal(named, np.arange(opti.p.numel())):
+            raise InputError(f"parameters: {opti.p.numel()} entries in the Opti model, {len(named)} named "
+                             f"({len(np.unique(named))} distinct): name every parameter exactly once")
         self.p = np.zeros(opti.p.numel())
         self.x0 = np.zeros(opti.x.numel())
         self.lam_g0 = np.zeros(opti.ng)
