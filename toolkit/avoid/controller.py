@@ -108,6 +108,7 @@ class AvoidanceController:
                                    evade_inline_iterations=int(st.evade_inline_iterations),
                                    jerk_limited=bool(st.jerk_limited), best_effort_gain_m=float(st.best_effort_gain_m),
                                    nlp_static_margin_m=float(st.nlp_static_margin_m),
+                                   nlp_chain_overreach_m=float(st.nlp_chain_overreach_m),
                                    retime_first=bool(st.retime_first))
         # a new plan must keep N over the window and a little beyond, not just the horizon
         self.ctx.verify_s = max(self.ctx.window_s, self.ctx.horizon_s) + st.verify_extra_s
@@ -162,7 +163,9 @@ class AvoidanceController:
             return
         st = self.settings
         window = self.ctx.window_s if st.nlp_window_s is None else st.nlp_window_s
-        self.ctx.nlp = ReplanNLP(self.robot, n_obstacles=n_obstacles, window_s=window).prepare()
+        # polygons and map cells take more static slots (chains of discs on their edges)
+        n_static = 6 if self.scenario.polygon_set is None else int(st.nlp_polygon_slots)
+        self.ctx.nlp = ReplanNLP(self.robot, n_obstacles=n_obstacles, window_s=window, n_static=n_static).prepare()
         self._nlp_obstacles = n_obstacles
 
     def is_done(self, t_s: float, pose) -> bool:

@@ -61,6 +61,7 @@ import numpy as np
 from ..interrupt import solve_boundary
 from ..geometry import certify, polyline_point_distance
 from ..kinematics import arc_commands, body_to_wheel_speeds, integrate_arcs
+from .cover import StaticCover, entered_discs, static_cover
 from .monitor import verify_plan
 from .types import SUBSTEPS, DecisionContext, Observation, Option, RobotState, Trajectory
 
@@ -304,7 +305,8 @@ class ReplanNLP:
     def solve(self, plan: Trajectory, obs, t_start: float, pose0, u_prev, need_m: float, scenario,
               hints=(), pre=(), static_margin_m: float = 0.01, budget_iterations: int | None = None,
               reverse: bool = False, use_previous: bool = True, starts=(), u_prev2=None,
-              jerk_limited: bool = False, deadline_s: float = math.inf, clock=time.perf_counter):
+              jerk_limited: bool = False, deadline_s: float = math.inf, clock=time.perf_counter,
+              chain_overreach_m: float = 0.02):
         """Solve the window NLP from one or more starts.
 
         Starts, in order: each of ``pre`` (other plans from the same state, e.g. a re-timed
@@ -346,6 +348,7 @@ class ReplanNLP:
         obs_par = np.empty((2 * K, M + 1 + NT))
         obs_par[0::2], obs_par[1::2] = pred[:, :, 0], pred[:, :, 1]
         b = scenario.bounds_m
+        cover = static_cover(scenario, static_margin_m, chain_overreach_m)
         opti.set_value(o["p0"], pose0)
         opti.set_value(o["u_prev"], np.asarray(u_prev, dtype=float))
         opti.set_value(o["u_prev2"], np.asarray(u_prev if u_prev2 is None else u_prev2, dtype=float))
@@ -392,7 +395,7 @@ class ReplanNLP:
                 break
             t_s = time.perf_counter()
             near = None if guess is None else np.asarray(guess[0])[:2].T
-            tau_a, dz, z_hi, shift = self._set_base(base, t_start, pose0, scenario, static_margin_m, near)
+            tau_a, dz, z_hi, shift = self._set_base(base, t_start, pose0, cover, near)
             if guess is None:
                 X_g, U_g = self._guess_from(base, t_start, pose0, shift)
                 z_g = (t_start + M * Ts - tau_a) / dz
@@ -469,11 +472,12 @@ class ReplanNLP:
                 best["reason"] = (f"no re-optimised window keeps N + margin (best local solution {gap:.3f} m short)")
         return best
 
-    def _set_base(self, base: Trajectory, t_start, pose0, scenario, static_margin_m, near_xy=None):
+    def _set_base(self, base: Trajectory, t_start, pose0, cover: StaticCover, near_xy=None):
         """Parameters that depend on the trajectory rejoined: its samples for the rejoin
         (between delaying by 0.9 T_w and advancing by 0.45 T_w, padded by one sample at the
-        start and covering the tail after the latest rejoin), the static obstacles near its
-        window, and the planned positions. Returns ``(tau_a, dz, z_hi, heading shift)``."""
+        start and covering the tail after the latest rejoin), the static discs of ``cover``
+        (circles and polygon chains) nearest its window, and the planned positions. Returns
+        ``(tau_a, dz, z_hi, heading shift)``."""
         o = self._opti
         opti = o["opti"]
         Ts, M, S, P, NT = self.Ts, self.M, self.S, self.P, self.n_tail
@@ -497,9 +501,8 @@ class ReplanNLP:
         st = np.zeros((3, S))
         st[0] = pose0[0] - 50.0 - 5.0 * np.arange(S)
         st[1] = pose0[1] - 50.0
-        if len(scenario.obstacles):
-            c = scenario.centers_m
-            rad = scenario.inflated_radii_m + static_margin_m
+        if len(cover.radii_m):
+            c, rad = cover.centers_m, cover.radii_m
             # near the base's window, the robot and the start's guess (a manoeuvre off the path)
             win = base.sample(np.linspace(t_start, hi, 60))[:, :2]
             gap = polyline_point_distance(np.vstack([pose0[None, :2], win]), c) - rad
@@ -760,8 +763,13 @@ def checked_option(res: dict, plan: Trajectory, obs: Observation, t_start: float
                             goal_m=(float(dense[-1, 0]), float(dense[-1, 1])))
     cert = certify(dense, local)
     if not cert.valid:
-        if cert.closest_obstacle is not None and cert.min_clearance_m < 0:
-            ctx.nlp.force_static.add(int(cert.closest_obstacle))  # constrained from the next solve on
+        # what it entered is constrained from the next solve on: the circle, or the chain discs
+        # where the window comes closer to a polygon or map cell than the chains' band
+        if sc.polygon_set is not None:
+            cover = static_cover(sc, ctx.nlp_static_margin_m, ctx.nlp_chain_overreach_m)
+            ctx.nlp.force_static.update(entered_discs(cover, sc, dense))
+        elif cert.closest_obstacle is not None and cert.min_clearance_m < 0:
+            ctx.nlp.force_static.add(int(cert.closest_obstacle))
         return Option("replan", False, reason=f"window path not certified: {cert.reason}",
                       solve_time_s=time.perf_counter() - t0, detail=detail)
     # the rejoin: the end pose must match the plan there
@@ -789,4 +797,5 @@ def jerk_args(state: RobotState, ctx: DecisionContext) -> dict:
     """The NLP's per-decision keywords: the jerk rows (from the two last commands, when the
     run is jerk-limited), the static margin at the nodes and the step's deadline."""
     return {"u_prev2": state.wheels_prev, "jerk_limited": ctx.jerk_limited, "static_margin_m": ctx.nlp_static_margin_m,
+            "chain_overreach_m": ctx.nlp_chain_overreach_m,
             "deadline_s": ctx.deadline_s, "clock": ctx.clock}

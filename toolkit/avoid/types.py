@@ -242,6 +242,11 @@ class AvoidanceSettings:
         clearance where it can (the room the command tracking needs) (m).
     nlp_static_margin_m : the re-optimised windows keep their nodes this far outside the
         static clearance (m).
+    nlp_chain_overreach_m : polygons and map cells enter the window NLP as chains of discs
+        on their edges (:mod:`toolkit.avoid.cover`) that reach at most this much beyond the
+        clearance + margin band they cover; less: more discs, closer together (m).
+    nlp_polygon_slots : static slots of the window NLP (circles and chain discs, nearest
+        first) on a scene with polygons or a map; circle-only scenes keep 6 (1).
     static_guard : (off by default) before a command is sent its arc is checked against the
         static obstacles and the bounds; one that would enter them is replaced by the best of
         a few alternatives (the full deadbeat correction, the plan's own step, braking). In
@@ -337,6 +342,8 @@ class AvoidanceSettings:
     park_tol_rad: float = 0.3
     static_margin_m: float = 0.02
     nlp_static_margin_m: float = 0.02
+    nlp_chain_overreach_m: float = 0.02
+    nlp_polygon_slots: int = 24
     static_guard: bool = False
     max_obstacles: int | None = None
     tracker_alpha: float = 0.3
@@ -379,6 +386,10 @@ class AvoidanceSettings:
             raise InputError(f"tracker_forget_s must be > 0, got {self.tracker_forget_s!r}")
         if self.max_obstacles is not None and int(self.max_obstacles) < 1:
             raise InputError(f"max_obstacles must be >= 1, got {self.max_obstacles!r}")
+        if not self.nlp_chain_overreach_m > 0:
+            raise InputError(f"nlp_chain_overreach_m must be > 0, got {self.nlp_chain_overreach_m!r}")
+        if int(self.nlp_polygon_slots) != self.nlp_polygon_slots or self.nlp_polygon_slots < 1:
+            raise InputError(f"nlp_polygon_slots must be an integer >= 1, got {self.nlp_polygon_slots!r}")
         if not self.noise_inflation_sigmas >= 0:
             raise InputError(f"noise_inflation_sigmas must be >= 0, got {self.noise_inflation_sigmas!r}")
         if not self.predict_s > 0:
@@ -454,6 +465,7 @@ class DecisionContext:
     jerk_limited: bool = False
     best_effort_gain_m: float = 0.02
     nlp_static_margin_m: float = 0.02
+    nlp_chain_overreach_m: float = 0.02
     qp: Any = None
     nlp: Any = None
     deadline_s: float = math.inf
