@@ -8,6 +8,8 @@
 * :mod:`~toolkit.avoid.monitor`: the safety monitor (Eqs 5-6) and the contact distance.
 * :mod:`~toolkit.avoid.rescale`: velocity rescaling (the paper's first method, a QP).
 * :mod:`~toolkit.avoid.replan`: local re-optimisation (the second method, a CasADi NLP).
+* :mod:`~toolkit.avoid.cover`: the static obstacles as the NLP sees them (circles, and
+  chains of discs on the edges of polygons and map cells).
 * :mod:`~toolkit.avoid.evade`: evasive manoeuvres to a refuge and the return (beyond the paper).
 * :mod:`~toolkit.avoid.decision`: the decision at a trigger.
 * :mod:`~toolkit.avoid.filter`: wheel commands (deadbeat arc, clip, jerk-limited filter).

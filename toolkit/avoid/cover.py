@@ -47,7 +47,7 @@ from ..errors import InputError
 from ..geometry import polyline_point_distance
 from ..polygons import PolygonSet, point_signed_distance
 
-__all__ = ["StaticCover", "static_cover", "chain_band_m", "chain_circles", "entered_discs"]
+__all__ = ["StaticCover", "static_cover", "chain_band_m", "chain_circles", "disc_gaps", "entered_discs"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -117,6 +117,24 @@ def static_cover(scenario, margin_m: float, overreach_m: float = 0.02) -> Static
     pts, radius, band, spacing = per_set[key]
     return StaticCover(np.concatenate([circles_c, pts]), np.concatenate([circles_r, np.full(len(pts), radius)]),
                        len(circles_r), band, spacing)
+
+
+def disc_gaps(cover: StaticCover, path_m: np.ndarray, reach_m: float) -> np.ndarray:
+    """Distance (m) from the polyline ``path_m`` (n, 2) to each disc of ``cover`` (to its
+    centre, less its radius), (rows,); chain discs whose centre lies farther than ``reach_m``
+    plus their radius outside the path's bounding box are not measured (+inf: their gap is
+    above ``reach_m``)."""
+    p = np.asarray(path_m, dtype=float)
+    n0 = cover.n_circles
+    gap = np.full(len(cover.radii_m), np.inf)
+    if n0:
+        gap[:n0] = polyline_point_distance(p, cover.centers_m[:n0]) - cover.radii_m[:n0]
+    if cover.n_chain:
+        c, r = cover.centers_m[n0:], cover.radii_m[n0:]
+        pad = reach_m + r[:, None]
+        near = np.flatnonzero(np.all((c >= p.min(axis=0) - pad) & (c <= p.max(axis=0) + pad), axis=1))
+        gap[n0 + near] = polyline_point_distance(p, c[near]) - r[near]
+    return gap
 
 
 def entered_discs(cover: StaticCover, scenario, path_m: np.ndarray) -> list[int]:

@@ -20,6 +20,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..geometry import polyline_point_distance
+from ..polygons import certify_polygons, point_signed_distance
 from .monitor import verify_plan
 from .replan import ReplanNLP, checked_option, jerk_args
 from .types import DecisionContext, Observation, Option, RobotState, Trajectory
@@ -43,7 +44,7 @@ def refuge_candidates(pose, obs: Observation, t_start: float, ctx: DecisionConte
     Candidates: points 0.8-3 m from the robot to its sides, diagonally back and straight
     back, and points 1-4 m back along the path it has driven (``history_xy``, oldest first).
     Kept if inside the bounds and if the straight route (or the driven path) to them keeps
-    the static clearance. Score: the predicted closest approach (constant velocity) of the
+    the static clearance (circles, polygons and map cells). Score: the predicted closest approach (constant velocity) of the
     moving obstacles to a robot that moves along the route at 0.3 m/s after 0.4 s and then
     holds there for ``hold_s`` (sampled every 0.2 s). Refuges that score at least
     ``need_m + 0.25`` (default ``N + margin``) come first, nearest first (the way back must
@@ -72,6 +73,9 @@ def refuge_candidates(pose, obs: Observation, t_start: float, ctx: DecisionConte
     edge_m = 0.05  # refuges keep this far inside the bounds
     gap_now = (float(np.min(np.hypot(*(sc.centers_m - p).T) - sc.inflated_radii_m)) - 1e-6
                if len(sc.obstacles) else math.inf)
+    obst = sc.polygon_set  # polygons and map cells: their exact clearance, like the circles'
+    if obst is not None:
+        gap_now = min(gap_now, float(np.min(point_signed_distance(p[None], obst))) - sc.clearance_m - 1e-6)
     out = []
     t = t_start + 0.2 * np.arange(int(hold_s / 0.2) + 1)
     pred = obs.predict(t)  # (K, M, 2)
@@ -79,11 +83,14 @@ def refuge_candidates(pose, obs: Observation, t_start: float, ctx: DecisionConte
         end = route[-1]
         if not (b[0] + edge_m <= end[0] <= b[1] - edge_m and b[2] + edge_m <= end[1] <= b[3] - edge_m):
             continue
-        if len(sc.obstacles):
+        if len(sc.obstacles) or obst is not None:
             # 3 cm of static clearance, or what the robot has now if less (the shortest path
             # hugs the obstacles)
-            gap = polyline_point_distance(route, sc.centers_m) - sc.inflated_radii_m
-            if float(gap.min()) < min(0.03, gap_now):
+            gap = (float(np.min(polyline_point_distance(route, sc.centers_m) - sc.inflated_radii_m))
+                   if len(sc.obstacles) else math.inf)
+            if obst is not None:
+                gap = min(gap, certify_polygons(route, obst, sc.clearance_m).min_clearance_m)
+            if gap < min(0.03, gap_now):
                 continue
         seg = np.hypot(*np.diff(route, axis=0).T)
         s = np.concatenate([[0.0], np.cumsum(seg)])

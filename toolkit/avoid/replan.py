@@ -21,7 +21,8 @@ Constraints:
   distance (so a rejoin straight into the obstacle is not chosen);
 * static obstacles (the 6 nearest to the window, within 1.5 m of it): node distance
   ``>= radius + clearance + nlp_static_margin_m`` (2 cm by default: room for the tracking
-  of the executed commands; steps are <= 10 cm), and the bounds;
+  of the executed commands; steps are <= 10 cm), and the bounds; polygons and map cells
+  as chains of discs on their edges (below);
 * rejoin: ``X_M`` = the rejoined trajectory's pose at ``tau_e``, and the last command within
   ``a_wheel Ts`` of its wheel speeds just after ``tau_e``; ``tau_e`` between a delay of
   0.9 and an advance of 0.45 window lengths.
@@ -49,6 +50,19 @@ against the static scenario (continuous segments), the wheel limits are re-check
 new plan must end at the goal and its predicted clearance is verified
 (:func:`toolkit.avoid.monitor.verify_plan`).
 
+Polygons and map cells: the NLP's static constraints are discs (smooth, one row per node
+and slot), so a polygon, or the boundary of a map's occupied cells, enters as a *chain* of
+discs centred on its edges (:mod:`toolkit.avoid.cover`: spaced so that their union covers
+every point within ``b = clearance + nlp_static_margin_m`` of the boundary, and reaching at
+most ``nlp_chain_overreach_m`` (2 cm) beyond that band; ``b`` grows if one step's chord and
+arc need more, so that two nodes outside the chain cannot cut the clearance between them).
+The discs are computed once per scenario; circles and chain discs are candidates for the
+same slots, nearest to the window first, and a scene with polygons or a map gets
+``nlp_polygon_slots`` of them (24) instead of 6 (circle-only scenes are solved exactly as
+before). The certificate stays the judge: when it refuses a window, the chain discs that
+window came near (and a circle it entered) are constrained in every later solve of the run
+(``force_static``).
+
 Evasive manoeuvres and the return use the same NLP: :mod:`toolkit.avoid.evade`.
 """
 from __future__ import annotations
@@ -59,9 +73,9 @@ import time
 import numpy as np
 
 from ..interrupt import solve_boundary
-from ..geometry import certify, polyline_point_distance
+from ..geometry import certify
 from ..kinematics import arc_commands, body_to_wheel_speeds, integrate_arcs
-from .cover import StaticCover, entered_discs, static_cover
+from .cover import StaticCover, disc_gaps, entered_discs, static_cover
 from .monitor import verify_plan
 from .types import SUBSTEPS, DecisionContext, Observation, Option, RobotState, Trajectory
 
@@ -505,9 +519,10 @@ class ReplanNLP:
             c, rad = cover.centers_m, cover.radii_m
             # near the base's window, the robot and the start's guess (a manoeuvre off the path)
             win = base.sample(np.linspace(t_start, hi, 60))[:, :2]
-            gap = polyline_point_distance(np.vstack([pose0[None, :2], win]), c) - rad
+            reach = 2 * self.static_reach_m  # forced discs count up to there
+            gap = disc_gaps(cover, np.vstack([pose0[None, :2], win]), reach)
             if near_xy is not None:
-                gap = np.minimum(gap, polyline_point_distance(np.vstack([pose0[None, :2], near_xy]), c) - rad)
+                gap = np.minimum(gap, disc_gaps(cover, np.vstack([pose0[None, :2], near_xy]), reach))
             order = np.argsort(gap)
             order = order[gap[order] < self.static_reach_m]
             # obstacles a certificate found entered come first (the nearest six can miss one)
