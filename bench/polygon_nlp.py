@@ -109,6 +109,53 @@ def one_pass(label: str, slots: str, scenes, n: int, seed: int) -> list:
             fmt_num(time.perf_counter() - t0, 0)]
 
 
+def timing(scenes, slots, n: int, seed: int, rounds: int = 3) -> list:
+    """Time per IPOPT iteration of the window NLP with each number of static slots, on the
+    same decisions (the nominal plan at 3 s before each encounter's first conflict), the
+    slot counts interleaved within each round so that the machine's load falls on all."""
+    from toolkit.avoid.monitor import observe
+    from toolkit.avoid.study import make_encounter, scene
+
+    probs = []
+    for i in range(n):
+        name, obstacles = make_encounter(scenes, i, seed)
+        sc, (nom, _, _) = scene(name)
+        sc = sc.with_changes(moving_obstacles=obstacles)
+        t = max(0.2, round((float(np.min([_first_close(nom, m, sc.safety_distance_m) for m in obstacles])) - 3.0) / 0.2) * 0.2)
+        S = nom.sample(t)[0]
+        probs.append((sc, nom, observe(obstacles, t, None), t, S[:3], _wheels(S, sc.robot.wheel_base_m)))
+    k_max = max(len(p[0].moving_obstacles) for p in probs)
+    nlps = {s: replan.ReplanNLP(probs[0][0].robot, n_obstacles=k_max, window_s=8.0, n_static=s).prepare() for s in slots}
+    its = {s: 0 for s in slots}
+    secs = {s: 0.0 for s in slots}
+    for _ in range(rounds):
+        for sc, nom, obs, t, pose, wheels in probs:
+            for s in slots:
+                nlp = nlps[s]
+                nlp.force_static.clear()
+                res = nlp.solve(nom, obs, t, pose, wheels, sc.safety_distance_m + 0.03, sc, static_margin_m=0.02,
+                                use_previous=False)
+                for st in res["starts"]:
+                    its[s] += st["iterations"]
+                    secs[s] += st["time_s"]
+    base = 1e3 * secs[slots[0]] / max(its[slots[0]], 1)
+    return [[s, its[s], fmt_num(1e3 * secs[s] / max(its[s], 1), 3),
+             fmt_num(1e3 * secs[s] / max(its[s], 1) / base, 2)] for s in slots]
+
+
+def _first_close(nom, obstacle, need_m: float) -> float:
+    """The first time (s) the nominal run comes within ``need_m`` of ``obstacle``."""
+    t = nom.t0 + nom.h * np.arange(len(nom.x))
+    d = np.hypot(nom.x - obstacle.position(t)[:, 0], nom.y - obstacle.position(t)[:, 1])
+    close = np.flatnonzero(d < need_m)
+    return float(t[close[0]]) if len(close) else float(t[-1])
+
+
+def _wheels(sample, wheel_base_m: float) -> tuple[float, float]:
+    v, w = float(sample[3]), float(sample[4])
+    return (v + 0.5 * w * wheel_base_m, v - 0.5 * w * wheel_base_m)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=24, help="encounters per pass (default 24)")
@@ -117,6 +164,10 @@ def main(argv=None) -> int:
     ap.add_argument("--slots", default="default",
                     help="comma-separated nlp_polygon_slots values, or default (default: default)")
     ap.add_argument("--circles", action="store_true", help="also the bundled circle scenes (default off)")
+    ap.add_argument("--timing", default="",
+                    help="comma-separated slot counts: time one IPOPT iteration with each, on the same "
+                         "decisions of the polygon scenes (default: not measured)")
+    ap.add_argument("--no-runs", action="store_true", help="only the timing (default off)")
     a = ap.parse_args(argv)
     slots = [s.strip() for s in a.slots.split(",") if s.strip()]
     if "nlp_polygon_slots" not in AvoidanceSettings.__dataclass_fields__:
@@ -126,18 +177,25 @@ def main(argv=None) -> int:
     out = []
     with tempfile.TemporaryDirectory() as tmp:
         scenes = polygon_scenes([int(s) for s in a.polygon_seeds.split(",")], Path(tmp))
-        for s in slots:
+        for s in ([] if a.no_runs else slots):
             out.append(one_pass("polygons", s, scenes, a.n, a.seed))
-        if a.circles:
-            out.append(one_pass("circles", "6", CIRCLE_SCENES, a.n, a.seed))
+        if a.circles and not a.no_runs:
+            out.append(one_pass("circles", "default", CIRCLE_SCENES, a.n, a.seed))
+        timed = timing(scenes, [int(s) for s in a.timing.split(",")], a.n, a.seed) if a.timing else []
     load1 = os.getloadavg()
     print(f"bench/polygon_nlp.py {' '.join(sys.argv[1:] if argv is None else argv)}: "
           f"{time.perf_counter() - t0:.0f} s wall, one process (load average 1/5/15 min before "
           f"{load0[0]:.1f}/{load0[1]:.1f}/{load0[2]:.1f}, after {load1[0]:.1f}/{load1[1]:.1f}/{load1[2]:.1f})\n")
-    print_table(["scenes", "slots", "runs", "NLP windows", "refused", "for polygons", "goal", "safe",
-                 "static kept", "min static m", "ms/iter", "wall s"], out,
-                note="strategy auto, iteration caps only; refused: the certificate of the NLP's window path "
-                     "(continuous segments) failed; ms/iter: wall clock under the load above")
+    if out:
+        print_table(["scenes", "slots", "runs", "NLP windows", "refused", "for polygons", "goal", "safe",
+                     "static kept", "min static m", "ms/iter", "wall s"], out,
+                    note="strategy auto, iteration caps only; refused: the certificate of the NLP's window path "
+                         "(continuous segments) failed; ms/iter: wall clock under the load above")
+    if timed:
+        print()
+        print_table(["slots", "IPOPT iterations", "ms/iter", "ratio"], timed,
+                    title="time per IPOPT iteration by static slots (same decisions, interleaved, 3 rounds)",
+                    note="ratio: to the first slot count, in the same process")
     return 0
 
 

@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -30,11 +31,103 @@ def test_polygon_encounter_reaches_the_goal_clear_of_the_polygons(tmp_path):
     s = run.summary
     assert s["goal_reached"], s["reasons"]
     goal = np.array(sc.goal_m)
-    csv = tmp_path / "run.csv"
-    write_profile_csv(run.profile, csv)
-    cols = read_csv(csv)
-    pts = executed_samples(cols, sc.robot.wheel_base_m)
+    pts = executed_samples(read_csv(_csv(run, tmp_path)), sc.robot.wheel_base_m)
     assert np.hypot(*(pts[-1] - goal)) <= 0.011  # the motion checked is the one that arrived
     # the continuous motion keeps the clearance from every polygon and circle (a sampled
     # minimum d bounds the continuous one from below by d - STEP_M / 2)
     assert independent_clearance(pts, f) - STEP_M / 2 >= 0.0
+
+
+def _polygon_paper_scene(tmp_path, sides=12):
+    """paper_experiment1 with each circle replaced by the regular polygon around it (m)."""
+    sc0 = load_scenario(Path(__file__).resolve().parent.parent / "data" / "paper_experiment1.json")
+    d = scenario_to_dict(sc0)
+    polys = []
+    for o in sc0.obstacles:
+        r = o.radius_m / np.cos(np.pi / sides)
+        a = 2 * np.pi * (np.arange(sides) + 0.5) / sides
+        polys.append({"vertices": np.column_stack([o.center_m[0] + r * np.cos(a), o.center_m[1] + r * np.sin(a)]).tolist()})
+    d.update(obstacles=[], polygons=polys, units="m")
+    f = tmp_path / "paper_polygons.json"
+    save_scenario(scenario_from_dict(d), f)
+    return f
+
+
+def _timed_samples(profile, wheel_base_m, sub=20):
+    """Times and positions at ``sub`` points per sample along the exact arcs of the profile's
+    wheel speeds (closed form, from its first pose)."""
+    x, y, th = profile.x_m[0], profile.y_m[0], profile.theta_rad[0]
+    Ts = float(profile.t_s[1] - profile.t_s[0])
+    out_t, out_p = [0.0], [(x, y)]
+    for k in range(len(profile.t_s) - 1):
+        v = 0.5 * (profile.v_right_mps[k] + profile.v_left_mps[k])
+        w = (profile.v_right_mps[k] - profile.v_left_mps[k]) / wheel_base_m
+        tau = Ts * np.arange(1, sub + 1) / sub
+        chord = v * tau * np.sinc(0.5 * w * tau / np.pi)
+        out_t += list(profile.t_s[k] + tau)
+        out_p += list(zip(x + chord * np.cos(th + 0.5 * w * tau), y + chord * np.sin(th + 0.5 * w * tau)))
+        x, y, th = out_p[-1][0], out_p[-1][1], th + w * Ts
+    return np.array(out_t), np.array(out_p)
+
+
+def test_head_on_among_polygons_evades_and_returns(tmp_path):
+    """The head-on encounter of test_evade with the circles as polygons: the robot backs off to
+    a refuge and returns (before the chains every return cut a polygon and it never did)."""
+    from toolkit.avoid.nominal import nominal_trajectory
+    from toolkit.exact import exact_shortest_path
+    from toolkit.scenario import MovingObstacle
+
+    head_on = MovingObstacle(radius_m=0.1249, center_m=(7.9647, 1.5856), speed_mps=0.2374, heading_rad=2.4835)
+    f = _polygon_paper_scene(tmp_path)
+    sc = load_scenario(f).with_changes(moving_obstacles=(head_on,))
+    nom = nominal_trajectory(exact_shortest_path(sc).path_m, sc, 0.7)
+    run = run_avoidance(sc, nominal=nom, strategy="auto", max_duration_s=90.0)
+    s = run.summary
+    modes = [e.get("mode") for e in s["events"]]
+    assert "evade" in modes and "resume" in modes
+    assert s["goal_reached"], s["reasons"]
+    t, pts = _timed_samples(run.profile, sc.robot.wheel_base_m)
+    assert np.hypot(*(pts[-1] - np.array(sc.goal_m))) <= 0.011
+    # N kept on the true obstacle motion; the polygons' clearance kept (sampled every 20th of a
+    # sample: <= 5 mm apart at 0.5 m/s, so the continuous minimum is above d - 2.5 mm)
+    assert float(np.min(np.hypot(*(pts - head_on.position(t)).T))) >= sc.safety_distance_m
+    assert independent_clearance(pts, f) - 0.0025 >= 0.0
+    dense = executed_samples(read_csv(_csv(run, tmp_path)), sc.robot.wheel_base_m)
+    assert independent_clearance(dense, f) - STEP_M / 2 >= 0.0
+
+
+def _csv(run, tmp_path):
+    path = tmp_path / "run.csv"
+    write_profile_csv(run.profile, path)
+    return path
+
+
+def test_window_nlp_keeps_every_node_out_of_the_band_with_few_slots():
+    """Three static slots for a polygon whose chain has dozens of discs: the NLP's window cuts
+    the corner (it gains time), enters discs it was not given, and is solved again with them;
+    every node of the answer keeps the band (clearance + margin) from the polygon (shapely)."""
+    import shapely
+
+    from toolkit.avoid.cover import static_cover
+    from toolkit.avoid.monitor import observe
+    from toolkit.avoid.nominal import nominal_trajectory
+    from toolkit.avoid.replan import DISC_RETRY, ReplanNLP
+    from toolkit.scenario import MovingObstacle
+
+    square = [[1.2, 0.95], [2.75, 0.95], [2.75, 3.5], [1.2, 3.5]]
+    sc = scenario_from_dict({"name": "corner", "bounds": {"x": [0, 4.5], "y": [0, 4.5]}, "start": [0.3, 0.5],
+                             "goal": [3.2, 4.0], "clearance": 0.1, "obstacles": [], "polygons": [{"vertices": square}]})
+    nom = nominal_trajectory(np.array([[0.3, 0.5], [3.2, 0.5], [3.2, 4.0]]), sc, 0.7)[0]
+    far = MovingObstacle(radius_m=0.1, center_m=(0.2, 4.2), speed_mps=0.0, heading_rad=0.0)
+    t = 3.0
+    s0 = nom.sample(t)[0]
+    wheels = (s0[3] + 0.5 * s0[4] * 0.39, s0[3] - 0.5 * s0[4] * 0.39)
+    nlp = ReplanNLP(sc.robot, n_obstacles=1, window_s=8.0, n_static=3).prepare()
+    res = nlp.solve(nom, observe((far,), t, None), t, s0[:3], wheels, 0.78, sc, static_margin_m=0.02,
+                    use_previous=False)
+    assert res["ok"]
+    assert any(s["start"].endswith(DISC_RETRY) for s in res["starts"])  # the first answer entered discs
+    band = static_cover(sc, 0.02).band_m
+    assert band == pytest.approx(0.1 + 0.02)
+    d = shapely.distance(shapely.Polygon(square), shapely.points(res["X"][:, :2]))
+    assert float(d.min()) >= band - 1e-6

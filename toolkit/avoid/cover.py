@@ -47,7 +47,7 @@ from ..errors import InputError
 from ..geometry import polyline_point_distance
 from ..polygons import PolygonSet, point_signed_distance
 
-__all__ = ["StaticCover", "static_cover", "chain_band_m", "chain_circles", "disc_gaps", "entered_discs"]
+__all__ = ["StaticCover", "static_cover", "chain_band_m", "chain_circles", "disc_gaps", "points_in_discs", "entered_discs"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -135,6 +135,19 @@ def disc_gaps(cover: StaticCover, path_m: np.ndarray, reach_m: float) -> np.ndar
         near = np.flatnonzero(np.all((c >= p.min(axis=0) - pad) & (c <= p.max(axis=0) + pad), axis=1))
         gap[n0 + near] = polyline_point_distance(p, c[near]) - r[near]
     return gap
+
+
+def points_in_discs(cover: StaticCover, points_m: np.ndarray, depth_m: float = 1e-6) -> list[int]:
+    """Rows of the chain discs of ``cover`` that some of ``points_m`` (n, 2) lie more than
+    ``depth_m`` inside (m)."""
+    p = np.asarray(points_m, dtype=float).reshape(-1, 2)
+    if not cover.n_chain or not len(p):
+        return []
+    n0 = cover.n_circles
+    c, r = cover.centers_m[n0:], cover.radii_m[n0:]
+    near = np.flatnonzero(np.all((c >= p.min(axis=0) - r[:, None]) & (c <= p.max(axis=0) + r[:, None]), axis=1))
+    d = np.hypot(p[:, None, 0] - c[None, near, 0], p[:, None, 1] - c[None, near, 1]) - r[None, near]
+    return (n0 + near[np.any(d < -depth_m, axis=0)]).tolist()
 
 
 def entered_discs(cover: StaticCover, scenario, path_m: np.ndarray) -> list[int]:

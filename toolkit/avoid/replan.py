@@ -75,7 +75,7 @@ import numpy as np
 from ..interrupt import solve_boundary
 from ..geometry import certify
 from ..kinematics import arc_commands, body_to_wheel_speeds, integrate_arcs
-from .cover import StaticCover, disc_gaps, entered_discs, static_cover
+from .cover import StaticCover, disc_gaps, entered_discs, points_in_discs, static_cover
 from .monitor import verify_plan
 from .types import SUBSTEPS, DecisionContext, Observation, Option, RobotState, Trajectory
 
@@ -124,6 +124,7 @@ class ReplanNLP:
         #: warm-start a continued solve's constraint multipliers too (shifted with its nodes)
         self.warm_duals = True
         self.force_static: set = set()
+        self.slots: set = set()  # rows of the static cover in the slots of the last start
         # largest second difference of a wheel command (m/s) with the jerk limit kept
         self.jerk_step = 0.97 * robot.max_wheel_jerk_mps3 * self.Ts**2
 
@@ -404,8 +405,12 @@ class ReplanNLP:
         starts = []
         stop = o["stop"]
         anytime = math.isfinite(deadline_s)
-        for name, base, guess in starts_in:
-            if starts and (sum(x["iterations"] for x in starts) >= budget or clock() >= deadline_s):
+        i_start = 0
+        while i_start < len(starts_in):
+            name, base, guess = starts_in[i_start]
+            i_start += 1
+            retry = name.endswith(DISC_RETRY)  # part of its start: exempt from the iteration budget
+            if starts and ((not retry and sum(x["iterations"] for x in starts) >= budget) or clock() >= deadline_s):
                 break
             t_s = time.perf_counter()
             near = None if guess is None else np.asarray(guess[0])[:2].T
@@ -462,7 +467,18 @@ class ReplanNLP:
                     "slack_m2": slack, "iterations": n_it, "start": name, "lam_g": lam}
             starts.append({"start": name, "status": status, "slack_m2": slack, "arrival_s": cand["arrival_s"],
                            "iterations": cand["iterations"], "time_s": time.perf_counter() - t_s})
-            if best is None or _rank(cand) > _rank(best):
+            # nodes inside chain discs that were not in the slots (the nearest to the start
+            # were): solve again from this answer with them constrained (at most twice)
+            missed = [] if not cover.n_chain else [k for k in points_in_discs(cover, Xs[:2, 1:].T)
+                                                   if k not in self.slots]
+            if missed and name.count(DISC_RETRY) < 2:
+                self.force_static.update(missed)
+                starts_in.insert(i_start, (name + DISC_RETRY, base, (Xs, Us, tau_e)))
+                starts[-1]["missed_discs"] = len(missed)
+                if best is None:
+                    best = cand
+                continue
+            if best is None or _rank(cand) > _rank(best) or (retry and feasible):
                 best = cand
             if feasible:  # the first start that keeps N is taken (real-time budget)
                 break
@@ -512,6 +528,7 @@ class ReplanNLP:
         opti.set_value(o["z_step"], Ts / dz)
         opti.set_value(o["z_half"], 0.5 * Ts / dz)
         opti.set_value(o["loss_per_z"], dz)
+        self.slots = set()  # rows of the cover in the static slots
         st = np.zeros((3, S))
         st[0] = pose0[0] - 50.0 - 5.0 * np.arange(S)
         st[1] = pose0[1] - 50.0
@@ -527,7 +544,10 @@ class ReplanNLP:
             order = order[gap[order] < self.static_reach_m]
             # obstacles a certificate found entered come first (the nearest six can miss one)
             forced = [k for k in sorted(self.force_static) if gap[k] < 2 * self.static_reach_m]
+            if cover.n_chain:  # chain discs can be many: the nearest of them first
+                forced.sort(key=lambda k: gap[k])
             order = np.array(forced + [k for k in order if k not in forced], dtype=int)[:S]
+            self.slots = set(order.tolist())
             st[0, :len(order)] = c[order, 0]
             st[1, :len(order)] = c[order, 1]
             st[2, :len(order)] = rad[order]
@@ -558,6 +578,9 @@ class ReplanNLP:
         return np.stack([(X_g[0, 1:] - obs_par[2 * k, 1:]) ** 2 + (X_g[1, 1:] - obs_par[2 * k + 1, 1:]) ** 2
                          for k in range(K)])
 
+
+#: suffix of a start solved again because its answer entered chain discs outside the slots
+DISC_RETRY = "+discs"
 
 #: IPOPT's status when the decision budget's callback stopped it, and ours when no time was left to start
 BUDGET_STOP = "User_Requested_Stop"
