@@ -1,7 +1,7 @@
 """Bench: the window NLP among polygons: how often its answers pass the certificate, and the runs.
 
 Run:  python bench/polygon_nlp.py [--n 24] [--seed 0] [--polygon-seeds 1,2,3,4]
-      [--slots 12,24,36] [--circles]
+      [--slots 12,24,36] [--circles] [--office] [--review] [--timing 6,12,24,36,48] [--no-runs]
 
 The encounters of ``bench/encounters.py`` (:func:`toolkit.avoid.study.run_encounters`:
 one to three constant-velocity obstacles placed to breach N on the nominal run, seeded
@@ -22,7 +22,13 @@ runs: goal reached, safety kept (N and no contact), static clearance kept (the e
 motion, continuous), the least static clearance, and the NLP's time per IPOPT iteration
 (ms, every start's time over its iterations: the cost that grows with the slots;
 wall clock, one process, so a ratio between passes of one invocation is the figure to
-quote, the absolute values depend on the machine's load).
+quote, the absolute values depend on the machine's load). ``--office``: the same encounters
+on the bundled office map (its occupied cells' edges are the chains). ``--review``: the
+encounter a review found (the obstacles and path of ``tests/polygon_encounter.py``), with
+the returns from a refuge attempted and refused. ``--timing``: the time per IPOPT
+iteration for each slot count on the same decisions (the nominal plan 3 s before each
+encounter's first conflict, one solve from the plan), interleaved, with its ratio to the
+first count.
 """
 from __future__ import annotations
 
@@ -109,6 +115,41 @@ def one_pass(label: str, slots: str, scenes, n: int, seed: int) -> list:
             fmt_num(time.perf_counter() - t0, 0)]
 
 
+def review_encounter(folder: Path) -> dict:
+    """The encounter of the review (strategy auto, default settings): the returns from a
+    refuge attempted and refused (counted by wrapping the controller's call), the outcome."""
+    import toolkit.avoid.controller as controller
+    from toolkit.avoid.simulator import run_avoidance
+    from toolkit.scenario import load_scenario, scenario_from_dict, scenario_to_dict
+
+    sys.path.insert(0, str(ROOT / "tests"))
+    from polygon_encounter import MOVING_OBSTACLES, PATH_M
+
+    d = scenario_to_dict(random_polygon_scenario(3, 16))
+    d["moving_obstacles"] = MOVING_OBSTACLES
+    save_scenario(scenario_from_dict(d), folder / "review.json")
+    sc = load_scenario(folder / "review.json")
+    tried = {"returns": 0, "refused": 0}
+    resume = controller.resume_option
+
+    def counted(*args, **kw):
+        opt = resume(*args, **kw)
+        tried["returns"] += 1
+        tried["refused"] += "not certified" in opt.reason
+        return opt
+
+    controller.resume_option = counted
+    try:
+        s = run_avoidance(sc, np.array(PATH_M), strategy="auto").summary
+    finally:
+        controller.resume_option = resume
+    return {"returns": tried["returns"], "refused": tried["refused"], "evasive": s["evasive_manoeuvres"],
+            "goal reached": s["goal_reached"], "duration s": fmt_num(s["duration_s"], 1),
+            "safety kept": s["safety_kept"], "min distance m": fmt_num(s["min_distance_m"], 3),
+            "min static clearance m": fmt_num(s["min_static_clearance_m"], 4),
+            "static kept": s["static_clearance_kept"]}
+
+
 def timing(scenes, slots, n: int, seed: int, rounds: int = 3) -> list:
     """Time per IPOPT iteration of the window NLP with each number of static slots, on the
     same decisions (the nominal plan at 3 s before each encounter's first conflict), the
@@ -167,7 +208,11 @@ def main(argv=None) -> int:
     ap.add_argument("--timing", default="",
                     help="comma-separated slot counts: time one IPOPT iteration with each, on the same "
                          "decisions of the polygon scenes (default: not measured)")
-    ap.add_argument("--no-runs", action="store_true", help="only the timing (default off)")
+    ap.add_argument("--office", action="store_true",
+                    help="also the bundled office map (data/office.json), with the first --slots value (default off)")
+    ap.add_argument("--review", action="store_true",
+                    help="also the polygon encounter of the review (tests/polygon_encounter.py) (default off)")
+    ap.add_argument("--no-runs", action="store_true", help="only the timing and the review (default off)")
     a = ap.parse_args(argv)
     slots = [s.strip() for s in a.slots.split(",") if s.strip()]
     if "nlp_polygon_slots" not in AvoidanceSettings.__dataclass_fields__:
@@ -179,8 +224,11 @@ def main(argv=None) -> int:
         scenes = polygon_scenes([int(s) for s in a.polygon_seeds.split(",")], Path(tmp))
         for s in ([] if a.no_runs else slots):
             out.append(one_pass("polygons", s, scenes, a.n, a.seed))
+        if a.office and not a.no_runs:
+            out.append(one_pass("office map", slots[0], (str(ROOT / "data" / "office.json"),), a.n, a.seed))
         if a.circles and not a.no_runs:
             out.append(one_pass("circles", "default", CIRCLE_SCENES, a.n, a.seed))
+        review = review_encounter(Path(tmp)) if a.review else None
         timed = timing(scenes, [int(s) for s in a.timing.split(",")], a.n, a.seed) if a.timing else []
     load1 = os.getloadavg()
     print(f"bench/polygon_nlp.py {' '.join(sys.argv[1:] if argv is None else argv)}: "
@@ -191,6 +239,12 @@ def main(argv=None) -> int:
                      "static kept", "min static m", "ms/iter", "wall s"], out,
                     note="strategy auto, iteration caps only; refused: the certificate of the NLP's window path "
                          "(continuous segments) failed; ms/iter: wall clock under the load above")
+    if review:
+        print()
+        print_table(list(review), [list(review.values())],
+                    title="the review's encounter (random_polygon_scenario(3, 16), 3 moving obstacles, its refined path)",
+                    note="returns: attempts to return to the path from a refuge (each a window NLP solve), and those "
+                         "refused by the certificate")
     if timed:
         print()
         print_table(["slots", "IPOPT iterations", "ms/iter", "ratio"], timed,

@@ -10,6 +10,8 @@ rejoins the plan held before the manoeuvre, delayed, from the refuge (starts: th
 retraced, or a straight blend; each attempt capped at the iteration limit and continued
 from its iterate at the next sample). A static obstacle that a certificate found entered is
 constrained in every later solve of the run (the six nearest can miss one in clutter).
+Polygons and map cells count like circles: the refuges' routes keep their exact clearance,
+and the NLP keeps its nodes outside their chains of discs (:mod:`toolkit.avoid.cover`).
 """
 from __future__ import annotations
 

@@ -59,8 +59,11 @@ arc need more, so that two nodes outside the chain cannot cut the clearance betw
 The discs are computed once per scenario; circles and chain discs are candidates for the
 same slots, nearest to the window first, and a scene with polygons or a map gets
 ``nlp_polygon_slots`` of them (24) instead of 6 (circle-only scenes are solved exactly as
-before). The certificate stays the judge: when it refuses a window, the chain discs that
-window came near (and a circle it entered) are constrained in every later solve of the run
+before). An answer whose nodes enter chain discs that were not in the slots is solved again
+from itself with those discs constrained first (at most twice; exempt from the iteration
+budget, not from the deadline), so the slots follow the window where it goes. The
+certificate stays the judge: when it refuses a window, the chain discs that window came
+near (and a circle it entered) are constrained in every later solve of the run
 (``force_static``).
 
 Evasive manoeuvres and the return use the same NLP: :mod:`toolkit.avoid.evade`.
