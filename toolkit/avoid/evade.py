@@ -46,7 +46,8 @@ def refuge_candidates(pose, obs: Observation, t_start: float, ctx: DecisionConte
     Candidates: points 0.8-3 m from the robot to its sides, diagonally back and straight
     back, and points 1-4 m back along the path it has driven (``history_xy``, oldest first).
     Kept if inside the bounds and if the straight route (or the driven path) to them keeps
-    the static clearance (circles, polygons and map cells). Score: the predicted closest approach (constant velocity) of the
+    the static clearance (circles, polygons and map cells). Score: the predicted closest
+    approach (constant velocity) of the
     moving obstacles to a robot that moves along the route at 0.3 m/s after 0.4 s and then
     holds there for ``hold_s`` (sampled every 0.2 s). Refuges that score at least
     ``need_m + 0.25`` (default ``N + margin``) come first, nearest first (the way back must

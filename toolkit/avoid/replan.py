@@ -346,7 +346,10 @@ class ReplanNLP:
         starts tried first (the evasive manoeuvres); ``reverse``: the body speed may be
         negative (the robot may back up); ``use_previous``: try the previous solution;
         ``u_prev2``: the command before ``u_prev`` (default ``u_prev``), for the jerk rows,
-        which bind only with ``jerk_limited``. The best result (no slack left, then the earliest
+        which bind only with ``jerk_limited``; ``chain_overreach_m``: the chains of discs of
+        the polygons and map cells (:func:`toolkit.avoid.cover.static_cover`), and a start
+        whose answer enters chain discs outside the slots is solved again with them (the
+        module docstring). The best result (no slack left, then the earliest
         arrival) is returned as a dict with ``ok``, ``status``, ``U`` (M, 2), ``X``, ``tau_e``
         (rejoin time on ``base``), ``base`` (the trajectory rejoined), ``arrival_s``,
         ``slack_m2`` (largest obstacle-constraint slack), ``iterations``, ``solve_time_s``,
