@@ -26,9 +26,8 @@ quote, the absolute values depend on the machine's load). ``--office``: the same
 on the bundled office map (its occupied cells' edges are the chains). ``--review``: the
 encounter a review found (the obstacles and path of ``tests/polygon_encounter.py``), with
 the returns from a refuge attempted and refused. ``--timing``: the time per IPOPT
-iteration for each slot count on the same decisions (the nominal plan 3 s before each
-encounter's first conflict, one solve from the plan), interleaved, with its ratio to the
-first count.
+iteration for each slot count, every encounter run once per count, interleaved encounter by
+encounter (wall clock in one process), with its ratio to the first count.
 """
 from __future__ import annotations
 
@@ -150,51 +149,22 @@ def review_encounter(folder: Path) -> dict:
             "static kept": s["static_clearance_kept"]}
 
 
-def timing(scenes, slots, n: int, seed: int, rounds: int = 3) -> list:
-    """Time per IPOPT iteration of the window NLP with each number of static slots, on the
-    same decisions (the nominal plan at 3 s before each encounter's first conflict), the
-    slot counts interleaved within each round so that the machine's load falls on all."""
-    from toolkit.avoid.monitor import observe
-    from toolkit.avoid.study import make_encounter, scene
-
-    probs = []
+def timing(scenes, slots, n: int, seed: int) -> list:
+    """Time per IPOPT iteration of the window NLP with each number of static slots: each
+    encounter run once per slot count, the counts interleaved encounter by encounter so that
+    the machine's load falls on all of them alike."""
+    counts = {s: Counts() for s in slots}
     for i in range(n):
-        name, obstacles = make_encounter(scenes, i, seed)
-        sc, (nom, _, _) = scene(name)
-        sc = sc.with_changes(moving_obstacles=obstacles)
-        t = max(0.2, round((float(np.min([_first_close(nom, m, sc.safety_distance_m) for m in obstacles])) - 3.0) / 0.2) * 0.2)
-        S = nom.sample(t)[0]
-        probs.append((sc, nom, observe(obstacles, t, None), t, S[:3], _wheels(S, sc.robot.wheel_base_m)))
-    k_max = max(len(p[0].moving_obstacles) for p in probs)
-    nlps = {s: replan.ReplanNLP(probs[0][0].robot, n_obstacles=k_max, window_s=8.0, n_static=s).prepare() for s in slots}
-    its = {s: 0 for s in slots}
-    secs = {s: 0.0 for s in slots}
-    for _ in range(rounds):
-        for sc, nom, obs, t, pose, wheels in probs:
-            for s in slots:
-                nlp = nlps[s]
-                nlp.force_static.clear()
-                res = nlp.solve(nom, obs, t, pose, wheels, sc.safety_distance_m + 0.03, sc, static_margin_m=0.02,
-                                use_previous=False)
-                for st in res["starts"]:
-                    its[s] += st["iterations"]
-                    secs[s] += st["time_s"]
-    base = 1e3 * secs[slots[0]] / max(its[slots[0]], 1)
-    return [[s, its[s], fmt_num(1e3 * secs[s] / max(its[s], 1), 3),
-             fmt_num(1e3 * secs[s] / max(its[s], 1) / base, 2)] for s in slots]
-
-
-def _first_close(nom, obstacle, need_m: float) -> float:
-    """The first time (s) the nominal run comes within ``need_m`` of ``obstacle``."""
-    t = nom.t0 + nom.h * np.arange(len(nom.x))
-    d = np.hypot(nom.x - obstacle.position(t)[:, 0], nom.y - obstacle.position(t)[:, 1])
-    close = np.flatnonzero(d < need_m)
-    return float(t[close[0]]) if len(close) else float(t[-1])
-
-
-def _wheels(sample, wheel_base_m: float) -> tuple[float, float]:
-    v, w = float(sample[3]), float(sample[4])
-    return (v + 0.5 * w * wheel_base_m, v - 0.5 * w * wheel_base_m)
+        for s in slots:
+            restore = counts[s].install()
+            try:
+                run_encounters(1, scenes, seed=seed, strategies=("auto",), workers=1, indices=[i],
+                               nlp_polygon_slots=s)
+            finally:
+                restore()
+    base = counts[slots[0]].solve_s / max(counts[slots[0]].iterations, 1)
+    return [[s, c.iterations, fmt_num(1e3 * c.solve_s / max(c.iterations, 1), 3),
+             fmt_num(c.solve_s / max(c.iterations, 1) / base, 2)] for s, c in counts.items()]
 
 
 def main(argv=None) -> int:
@@ -207,7 +177,7 @@ def main(argv=None) -> int:
     ap.add_argument("--circles", action="store_true", help="also the bundled circle scenes (default off)")
     ap.add_argument("--timing", default="",
                     help="comma-separated slot counts: time one IPOPT iteration with each, on the same "
-                         "decisions of the polygon scenes (default: not measured)")
+                         "encounters of the polygon scenes (default: not measured)")
     ap.add_argument("--office", action="store_true",
                     help="also the bundled office map (data/office.json), with the first --slots value (default off)")
     ap.add_argument("--review", action="store_true",
@@ -248,7 +218,7 @@ def main(argv=None) -> int:
     if timed:
         print()
         print_table(["slots", "IPOPT iterations", "ms/iter", "ratio"], timed,
-                    title="time per IPOPT iteration by static slots (same decisions, interleaved, 3 rounds)",
+                    title="time per IPOPT iteration by static slots (the same encounters, interleaved)",
                     note="ratio: to the first slot count, in the same process")
     return 0
 

@@ -131,3 +131,41 @@ def test_window_nlp_keeps_every_node_out_of_the_band_with_few_slots():
     assert band == pytest.approx(0.1 + 0.02)
     d = shapely.distance(shapely.Polygon(square), shapely.points(res["X"][:, :2]))
     assert float(d.min()) >= band - 1e-6
+
+
+def test_refused_window_forces_the_chain_discs_it_came_near():
+    """A window that drives into a polygon is refused by the certificate, and the chain discs
+    where it came within the band are constrained from then on (not a circle index)."""
+    from toolkit.avoid.cover import static_cover
+    from toolkit.avoid.monitor import observe
+    from toolkit.avoid.nominal import nominal_trajectory
+    from toolkit.avoid.replan import ReplanNLP, checked_option
+    from toolkit.avoid.types import DecisionContext, RobotState
+    from toolkit.scenario import MovingObstacle
+
+    square = [[2.0, 1.0], [3.0, 1.0], [3.0, 3.0], [2.0, 3.0]]
+    sc = scenario_from_dict({"name": "square", "bounds": {"x": [0, 6], "y": [0, 4]}, "start": [0.5, 0.5],
+                             "goal": [5.5, 0.5], "clearance": 0.1,
+                             "obstacles": [{"center": [4.5, 3.0], "radius": 0.3}],
+                             "polygons": [{"vertices": square}]})
+    nom = nominal_trajectory(np.array([[0.5, 0.5], [5.5, 0.5]]), sc, 0.7)[0]
+    nlp = ReplanNLP(sc.robot, n_obstacles=1, window_s=8.0).prepare()
+    ctx = DecisionContext(scenario=sc, robot=sc.robot, safety_m=0.75, margin_m=0.05, horizon_s=6.0, window_s=8.0,
+                          rescale_direction="any", nlp=nlp)
+    t = 2.0
+    pose = np.array([1.0, 2.0, 0.0])  # heading +x, 1 m left of the square's left edge
+    v = 0.3
+    U = np.full((nlp.M, 2), v)  # straight on: into the square after about 3.3 s
+    res = {"ok": True, "converged": True, "status": "Solve_Succeeded", "U": U, "base": nom,
+           "tau_e": t + nlp.M * nlp.Ts, "iterations": 1, "solve_time_s": 0.0}
+    far = MovingObstacle(radius_m=0.1, center_m=(5.5, 3.8), speed_mps=0.0, heading_rad=0.0)
+    opt = checked_option(res, nom, observe((far,), t, None), t, RobotState(pose=pose, wheels=(v, v)), ctx, 0.0)
+    assert not opt.feasible and opt.reason.startswith("window path not certified")
+    cover = static_cover(sc, ctx.nlp_static_margin_m)
+    rows = sorted(nlp.force_static)
+    assert rows and min(rows) >= cover.n_circles  # chain discs, not the circle (index 0)
+    # on the square's left and right edges, where the straight line at y = 2 crosses them
+    c = cover.centers_m[rows]
+    assert np.all((np.abs(c[:, 0] - 2.0) < 1e-12) | (np.abs(c[:, 0] - 3.0) < 1e-12))
+    assert np.any(np.abs(c[:, 0] - 2.0) < 1e-12)
+    assert np.all(np.abs(c[:, 1] - 2.0) <= cover.band_m + cover.spacing_m)

@@ -108,15 +108,16 @@ def static_cover(scenario, margin_m: float, overreach_m: float = 0.02) -> Static
     obst = scenario.polygon_set
     if obst is None or obst.n_edges == 0:
         return StaticCover(circles_c, circles_r, len(circles_r))
+    # the edge set is the scenario's own (a cached property), so its circles are fixed too
     key = (float(scenario.clearance_m), float(margin_m), float(overreach_m), scenario.robot)
     per_set = _COVERS.setdefault(obst, {})
     if key not in per_set:
         band = chain_band_m(float(scenario.clearance_m), float(margin_m), scenario.robot)
         pts, radius, spacing = chain_circles(obst, band, float(overreach_m))
-        per_set[key] = (pts, radius, band, spacing)
-    pts, radius, band, spacing = per_set[key]
-    return StaticCover(np.concatenate([circles_c, pts]), np.concatenate([circles_r, np.full(len(pts), radius)]),
-                       len(circles_r), band, spacing)
+        per_set[key] = StaticCover(np.concatenate([circles_c, pts]),
+                                   np.concatenate([circles_r, np.full(len(pts), radius)]),
+                                   len(circles_r), band, spacing)
+    return per_set[key]
 
 
 def disc_gaps(cover: StaticCover, path_m: np.ndarray, reach_m: float) -> np.ndarray:
