@@ -47,7 +47,8 @@ from ..errors import InputError
 from ..geometry import polyline_point_distance
 from ..polygons import PolygonSet, point_signed_distance
 
-__all__ = ["StaticCover", "static_cover", "chain_band_m", "chain_circles", "disc_gaps", "points_in_discs", "entered_discs"]
+__all__ = ["StaticCover", "static_cover", "chain_band_m", "chain_circles", "disc_gaps", "points_in_discs",
+           "entered_discs"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,11 +132,17 @@ def disc_gaps(cover: StaticCover, path_m: np.ndarray, reach_m: float) -> np.ndar
     if n0:
         gap[:n0] = polyline_point_distance(p, cover.centers_m[:n0]) - cover.radii_m[:n0]
     if cover.n_chain:
-        c, r = cover.centers_m[n0:], cover.radii_m[n0:]
-        pad = reach_m + r[:, None]
-        near = np.flatnonzero(np.all((c >= p.min(axis=0) - pad) & (c <= p.max(axis=0) + pad), axis=1))
-        gap[n0 + near] = polyline_point_distance(p, c[near]) - r[near]
+        near = n0 + _chain_near(cover, p, reach_m)
+        gap[near] = polyline_point_distance(p, cover.centers_m[near]) - cover.radii_m[near]
     return gap
+
+
+def _chain_near(cover: StaticCover, points_m: np.ndarray, pad_m: float) -> np.ndarray:
+    """Chain rows (from 0 at the first chain disc) whose centre lies within ``pad_m`` plus
+    its radius of the bounding box of ``points_m`` (n >= 1, 2)."""
+    n0 = cover.n_circles
+    c, pad = cover.centers_m[n0:], cover.radii_m[n0:, None] + pad_m
+    return np.flatnonzero(np.all((c >= points_m.min(axis=0) - pad) & (c <= points_m.max(axis=0) + pad), axis=1))
 
 
 def points_in_discs(cover: StaticCover, points_m: np.ndarray, depth_m: float = 1e-6) -> list[int]:
@@ -144,11 +151,10 @@ def points_in_discs(cover: StaticCover, points_m: np.ndarray, depth_m: float = 1
     p = np.asarray(points_m, dtype=float).reshape(-1, 2)
     if not cover.n_chain or not len(p):
         return []
-    n0 = cover.n_circles
-    c, r = cover.centers_m[n0:], cover.radii_m[n0:]
-    near = np.flatnonzero(np.all((c >= p.min(axis=0) - r[:, None]) & (c <= p.max(axis=0) + r[:, None]), axis=1))
-    d = np.hypot(p[:, None, 0] - c[None, near, 0], p[:, None, 1] - c[None, near, 1]) - r[None, near]
-    return (n0 + near[np.any(d < -depth_m, axis=0)]).tolist()
+    near = cover.n_circles + _chain_near(cover, p, 0.0)
+    c, r = cover.centers_m[near], cover.radii_m[near]
+    d = np.hypot(p[:, None, 0] - c[None, :, 0], p[:, None, 1] - c[None, :, 1]) - r[None]
+    return near[np.any(d < -depth_m, axis=0)].tolist()
 
 
 def entered_discs(cover: StaticCover, scenario, path_m: np.ndarray) -> list[int]:
@@ -163,9 +169,11 @@ def entered_discs(cover: StaticCover, scenario, path_m: np.ndarray) -> list[int]
             out.add(int(np.argmin(gap)))
     obst = scenario.polygon_set
     if obst is not None and cover.n_chain and len(p):
-        near = p[np.min(point_signed_distance(p, obst, cap_m=cover.band_m), axis=1) < cover.band_m]
-        c = cover.centers_m[cover.n_circles:]
-        for block in np.array_split(near, max(1, len(near) * len(c) // (1 << 20) + 1)):
-            depth = np.hypot(*(block[:, None, :] - c[None]).transpose(2, 0, 1)) - cover.radii_m[cover.n_circles:]
-            out.update(int(k) + cover.n_circles for k in np.argmin(depth, axis=1))
+        close = p[np.min(point_signed_distance(p, obst, cap_m=cover.band_m), axis=1) < cover.band_m]
+        near = cover.n_circles + _chain_near(cover, close, 0.0) if len(close) else np.zeros(0, int)
+        c, r = cover.centers_m[near], cover.radii_m[near]
+        for q in close:  # a point within the band lies inside some disc: the deepest of those near it
+            rows = np.flatnonzero(np.all(np.abs(c - q) <= r[:, None], axis=1))
+            if len(rows):
+                out.add(int(near[rows[np.argmin(np.hypot(*(c[rows] - q).T) - r[rows])]]))
     return sorted(out)
