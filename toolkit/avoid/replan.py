@@ -21,7 +21,8 @@ Constraints:
   distance (so a rejoin straight into the obstacle is not chosen);
 * static obstacles (the 6 nearest to the window, within 1.5 m of it): node distance
   ``>= radius + clearance + nlp_static_margin_m`` (2 cm by default: room for the tracking
-  of the executed commands; steps are <= 10 cm), and the bounds;
+  of the executed commands; steps are <= 10 cm), and the bounds; polygons and map cells
+  as chains of discs on their edges (below);
 * rejoin: ``X_M`` = the rejoined trajectory's pose at ``tau_e``, and the last command within
   ``a_wheel Ts`` of its wheel speeds just after ``tau_e``; ``tau_e`` between a delay of
   0.9 and an advance of 0.45 window lengths.
@@ -49,6 +50,22 @@ against the static scenario (continuous segments), the wheel limits are re-check
 new plan must end at the goal and its predicted clearance is verified
 (:func:`toolkit.avoid.monitor.verify_plan`).
 
+Polygons and map cells: the NLP's static constraints are discs (smooth, one row per node
+and slot), so a polygon, or the boundary of a map's occupied cells, enters as a *chain* of
+discs centred on its edges (:mod:`toolkit.avoid.cover`: spaced so that their union covers
+every point within ``b = clearance + nlp_static_margin_m`` of the boundary, and reaching at
+most ``nlp_chain_overreach_m`` (2 cm) beyond that band; ``b`` grows if one step's chord and
+arc need more, so that two nodes outside the chain cannot cut the clearance between them).
+The discs are computed once per scenario; circles and chain discs are candidates for the
+same slots, nearest to the window first, and a scene with polygons or a map gets
+``nlp_polygon_slots`` of them (24) instead of 6 (circle-only scenes are solved exactly as
+before). An answer whose nodes enter chain discs that were not in the slots is solved again
+from itself with those discs constrained first (at most twice; exempt from the iteration
+budget, not from the deadline), so the slots follow the window where it goes. The
+certificate stays the judge: when it refuses a window, the chain discs that window came
+near (and a circle it entered) are constrained in every later solve of the run
+(``force_static``).
+
 Evasive manoeuvres and the return use the same NLP: :mod:`toolkit.avoid.evade`.
 """
 from __future__ import annotations
@@ -60,8 +77,9 @@ import numpy as np
 
 from ..errors import InputError
 from ..interrupt import solve_boundary
-from ..geometry import certify, polyline_point_distance
+from ..geometry import certify
 from ..kinematics import arc_commands, body_to_wheel_speeds, integrate_arcs
+from .cover import StaticCover, disc_gaps, entered_discs, points_in_discs, static_cover
 from .monitor import verify_plan
 from .types import SUBSTEPS, DecisionContext, Observation, Option, RobotState, Trajectory
 
@@ -110,6 +128,7 @@ class ReplanNLP:
         #: warm-start a continued solve's constraint multipliers too (shifted with its nodes)
         self.warm_duals = True
         self.force_static: set = set()
+        self.slots: set = set()  # rows of the static cover in the slots of the last start
         # largest second difference of a wheel command (m/s) with the jerk limit kept
         self.jerk_step = 0.97 * robot.max_wheel_jerk_mps3 * self.Ts**2
 
@@ -310,7 +329,8 @@ class ReplanNLP:
     def solve(self, plan: Trajectory, obs, t_start: float, pose0, u_prev, need_m: float, scenario,
               hints=(), pre=(), static_margin_m: float = 0.01, budget_iterations: int | None = None,
               reverse: bool = False, use_previous: bool = True, starts=(), u_prev2=None,
-              jerk_limited: bool = False, deadline_s: float = math.inf, clock=time.perf_counter):
+              jerk_limited: bool = False, deadline_s: float = math.inf, clock=time.perf_counter,
+              chain_overreach_m: float = 0.02):
         """Solve the window NLP from one or more starts.
 
         Starts, in order: each of ``pre`` (other plans from the same state, e.g. a re-timed
@@ -332,7 +352,10 @@ class ReplanNLP:
         starts tried first (the evasive manoeuvres); ``reverse``: the body speed may be
         negative (the robot may back up); ``use_previous``: try the previous solution;
         ``u_prev2``: the command before ``u_prev`` (default ``u_prev``), for the jerk rows,
-        which bind only with ``jerk_limited``. The best result (no slack left, then the earliest
+        which bind only with ``jerk_limited``; ``chain_overreach_m``: the chains of discs of
+        the polygons and map cells (:func:`toolkit.avoid.cover.static_cover`), and a start
+        whose answer enters chain discs outside the slots is solved again with them (the
+        module docstring). The best result (no slack left, then the earliest
         arrival) is returned as a dict with ``ok``, ``status``, ``U`` (M, 2), ``X``, ``tau_e``
         (rejoin time on ``base``), ``base`` (the trajectory rejoined), ``arrival_s``,
         ``slack_m2`` (largest obstacle-constraint slack), ``iterations``, ``solve_time_s``,
@@ -352,6 +375,7 @@ class ReplanNLP:
         obs_par = np.empty((2 * K, M + 1 + NT))
         obs_par[0::2], obs_par[1::2] = pred[:, :, 0], pred[:, :, 1]
         b = scenario.bounds_m
+        cover = static_cover(scenario, static_margin_m, chain_overreach_m)
         nlp.set_value("p0", pose0)
         nlp.set_value("u_prev", np.asarray(u_prev, dtype=float))
         nlp.set_value("u_prev2", np.asarray(u_prev if u_prev2 is None else u_prev2, dtype=float))
@@ -393,12 +417,16 @@ class ReplanNLP:
         starts = []
         stop = o["stop"]
         anytime = math.isfinite(deadline_s)
-        for name, base, guess in starts_in:
-            if starts and (sum(x["iterations"] for x in starts) >= budget or clock() >= deadline_s):
+        i_start = 0
+        while i_start < len(starts_in):
+            name, base, guess = starts_in[i_start]
+            i_start += 1
+            retry = name.endswith(DISC_RETRY)  # part of its start: exempt from the iteration budget
+            if starts and ((not retry and sum(x["iterations"] for x in starts) >= budget) or clock() >= deadline_s):
                 break
             t_s = time.perf_counter()
             near = None if guess is None else np.asarray(guess[0])[:2].T
-            tau_a, dz, z_hi, shift = self._set_base(base, t_start, pose0, scenario, static_margin_m, near)
+            tau_a, dz, z_hi, shift = self._set_base(base, t_start, pose0, cover, near)
             if guess is None:
                 X_g, U_g = self._guess_from(base, t_start, pose0, shift)
                 z_g = (t_start + M * Ts - tau_a) / dz
@@ -446,7 +474,18 @@ class ReplanNLP:
                     "slack_m2": slack, "iterations": n_it, "start": name, "lam_g": lam}
             starts.append({"start": name, "status": status, "slack_m2": slack, "arrival_s": cand["arrival_s"],
                            "iterations": cand["iterations"], "time_s": time.perf_counter() - t_s})
-            if best is None or _rank(cand) > _rank(best):
+            # nodes inside chain discs that were not in the slots (the nearest to the start
+            # were): solve again from this answer with them constrained (at most twice)
+            missed = [] if not cover.n_chain else [k for k in points_in_discs(cover, Xs[:2, 1:].T)
+                                                   if k not in self.slots]
+            if missed and name.count(DISC_RETRY) < 2:
+                self.force_static.update(missed)
+                starts_in.insert(i_start, (name + DISC_RETRY, base, (Xs, Us, tau_e)))
+                starts[-1]["missed_discs"] = len(missed)
+                if best is None:
+                    best = cand
+                continue
+            if best is None or _rank(cand) > _rank(best) or (retry and feasible):
                 best = cand
             if feasible:  # the first start that keeps N is taken (real-time budget)
                 break
@@ -470,11 +509,12 @@ class ReplanNLP:
                 best["reason"] = (f"no re-optimised window keeps N + margin (best local solution {gap:.3f} m short)")
         return best
 
-    def _set_base(self, base: Trajectory, t_start, pose0, scenario, static_margin_m, near_xy=None):
+    def _set_base(self, base: Trajectory, t_start, pose0, cover: StaticCover, near_xy=None):
         """Parameters that depend on the trajectory rejoined: its samples for the rejoin
         (between delaying by 0.9 T_w and advancing by 0.45 T_w, padded by one sample at the
-        start and covering the tail after the latest rejoin), the static obstacles near its
-        window, and the planned positions. Returns ``(tau_a, dz, z_hi, heading shift)``."""
+        start and covering the tail after the latest rejoin), the static discs of ``cover``
+        (circles and polygon chains) nearest its window, and the planned positions. Returns
+        ``(tau_a, dz, z_hi, heading shift)``."""
         o = self._opti
         nlp = o["nlp"]
         Ts, M, S, P, NT = self.Ts, self.M, self.S, self.P, self.n_tail
@@ -495,22 +535,26 @@ class ReplanNLP:
         nlp.set_value("z_step", Ts / dz)
         nlp.set_value("z_half", 0.5 * Ts / dz)
         nlp.set_value("loss_per_z", dz)
+        self.slots = set()  # rows of the cover in the static slots
         st = np.zeros((3, S))
         st[0] = pose0[0] - 50.0 - 5.0 * np.arange(S)
         st[1] = pose0[1] - 50.0
-        if len(scenario.obstacles):
-            c = scenario.centers_m
-            rad = scenario.inflated_radii_m + static_margin_m
+        if len(cover.radii_m):
+            c, rad = cover.centers_m, cover.radii_m
             # near the base's window, the robot and the start's guess (a manoeuvre off the path)
             win = base.sample(np.linspace(t_start, hi, 60))[:, :2]
-            gap = polyline_point_distance(np.vstack([pose0[None, :2], win]), c) - rad
+            reach = 2 * self.static_reach_m  # forced discs count up to there
+            gap = disc_gaps(cover, np.vstack([pose0[None, :2], win]), reach)
             if near_xy is not None:
-                gap = np.minimum(gap, polyline_point_distance(np.vstack([pose0[None, :2], near_xy]), c) - rad)
+                gap = np.minimum(gap, disc_gaps(cover, np.vstack([pose0[None, :2], near_xy]), reach))
             order = np.argsort(gap)
             order = order[gap[order] < self.static_reach_m]
             # obstacles a certificate found entered come first (the nearest six can miss one)
             forced = [k for k in sorted(self.force_static) if gap[k] < 2 * self.static_reach_m]
+            if cover.n_chain:  # chain discs can be many: the nearest of them first
+                forced.sort(key=lambda k: gap[k])
             order = np.array(forced + [k for k in order if k not in forced], dtype=int)[:S]
+            self.slots = set(order.tolist())
             st[0, :len(order)] = c[order, 0]
             st[1, :len(order)] = c[order, 1]
             st[2, :len(order)] = rad[order]
@@ -623,6 +667,8 @@ def _positions(symbol, stacked) -> np.ndarray:
 
 #: the status of a solve whose arguments CasADi refused (no iterate)
 SOLVER_ERROR = "Solver_Error"
+#: suffix of a start solved again because its answer entered chain discs outside the slots
+DISC_RETRY = "+discs"
 #: IPOPT's status when the decision budget's callback stopped it, and ours when no time was left to start
 BUDGET_STOP = "User_Requested_Stop"
 BUDGET_SPENT = "Decision_Budget_Spent"
@@ -842,8 +888,13 @@ def checked_option(res: dict, plan: Trajectory, obs: Observation, t_start: float
                             goal_m=(float(dense[-1, 0]), float(dense[-1, 1])))
     cert = certify(dense, local)
     if not cert.valid:
-        if cert.closest_obstacle is not None and cert.min_clearance_m < 0:
-            ctx.nlp.force_static.add(int(cert.closest_obstacle))  # constrained from the next solve on
+        # what it entered is constrained from the next solve on: the circle, or the chain discs
+        # where the window comes closer to a polygon or map cell than the chains' band
+        if sc.polygon_set is not None:
+            cover = static_cover(sc, ctx.nlp_static_margin_m, ctx.nlp_chain_overreach_m)
+            ctx.nlp.force_static.update(entered_discs(cover, sc, dense))
+        elif cert.closest_obstacle is not None and cert.min_clearance_m < 0:
+            ctx.nlp.force_static.add(int(cert.closest_obstacle))
         return Option("replan", False, reason=f"window path not certified: {cert.reason}",
                       solve_time_s=time.perf_counter() - t0, detail=detail)
     # the rejoin: the end pose must match the plan there
@@ -871,4 +922,5 @@ def jerk_args(state: RobotState, ctx: DecisionContext) -> dict:
     """The NLP's per-decision keywords: the jerk rows (from the two last commands, when the
     run is jerk-limited), the static margin at the nodes and the step's deadline."""
     return {"u_prev2": state.wheels_prev, "jerk_limited": ctx.jerk_limited, "static_margin_m": ctx.nlp_static_margin_m,
+            "chain_overreach_m": ctx.nlp_chain_overreach_m,
             "deadline_s": ctx.deadline_s, "clock": ctx.clock}
