@@ -457,3 +457,59 @@ def test_goal_overshot_is_reapproached_forward(before_arrival_s, past_m, aside_m
     assert np.max(np.abs(np.diff(w, axis=0))) <= r.max_wheel_accel_mps2 * Ts * tol
     if jerk_limited:
         assert np.max(np.abs(np.diff(w, 2, axis=0))) <= r.max_wheel_jerk_mps3 * Ts * Ts * tol
+
+
+def _open_room_controller():
+    from toolkit.scenario import scenario_from_dict
+
+    sc = scenario_from_dict({"name": "open", "bounds": {"x": [-1, 11], "y": [-3, 3]}, "start": [0.0, 0.0],
+                             "goal": [10.0, 0.0], "obstacles": []})
+    path = np.column_stack([np.linspace(0.0, 10.0, 50), np.zeros(50)])
+    return sc, AvoidanceController(sc, path, strategy="auto")
+
+
+def test_executed_clearance_of_a_straight_run_is_the_closed_form():
+    """A straight run at 0.3 m/s along y = 0 from the origin: its closest approach to a fixed
+    and to a crossing obstacle, by the test's own closed form, less the contact excess."""
+    from toolkit.avoid.types import Observation
+    from toolkit.motion import arcs_from_commands
+
+    sc, ctrl = _open_room_controller()
+    Ts, D = sc.robot.sample_time_s, sc.robot.wheel_base_m
+    n = int(round(10.0 / Ts))
+    arcs = arcs_from_commands(np.zeros(3), [0.3] * n, [0.3] * n, Ts, D)
+    fixed = Observation(0.0, np.array([[1.5, 0.4]]), np.zeros((1, 2)), np.array([0.2]), (), np.array([0.05]))
+    assert abs(ctrl.executed_clearance(arcs, fixed, 0.0, 10.0) - (0.4 - 0.05)) < 1e-9
+    # crossing: obstacle (3, -1) + (0, 0.2) t; relative position r(t) = (0.3 t - 3, 1 - 0.2 t)
+    crossing = Observation(0.0, np.array([[3.0, -1.0]]), np.array([[0.0, 0.2]]), np.array([0.2]))
+    t_star = (0.9 + 0.2) / (0.09 + 0.04)
+    want = math.hypot(0.3 * t_star - 3.0, 1.0 - 0.2 * t_star)
+    assert abs(ctrl.executed_clearance(arcs, crossing, 0.0, 10.0) - want) < 1e-9
+    # observed at t1 = 2 s: the same motion starting then sees the obstacle 2 s further on
+    later = Observation(2.0, np.array([[3.0, -0.6]]), np.array([[0.0, 0.2]]), np.array([0.2]))
+    assert abs(ctrl.executed_clearance(arcs, later, 2.0, 10.0) - want) > 1e-3
+
+
+def test_an_option_whose_executed_motion_comes_within_n_is_only_a_best_effort(monkeypatch):
+    """The plan keeps N, but the motion the controller would execute on it (here replaced by a
+    straight run passing 0.4 m from a fixed obstacle, N = 0.75 m) does not: the option stops
+    being feasible, stays usable, and reports the executed distance."""
+    from toolkit.avoid.types import Observation, Option
+    from toolkit.motion import arcs_from_commands
+
+    sc, ctrl = _open_room_controller()
+    Ts, D = sc.robot.sample_time_s, sc.robot.wheel_base_m
+    n = int(round(10.0 / Ts))
+    arcs = arcs_from_commands(np.zeros(3), [0.3] * n, [0.3] * n, Ts, D)
+    monkeypatch.setattr(ctrl, "predict_executed", lambda *a, **k: arcs)
+    obs = Observation(0.0, np.array([[1.5, 0.4]]), np.zeros((1, 2)), np.array([0.2]))
+    opt = Option("replan", True, plan=ctrl.plan, usable=True, time_loss_s=0.0, predicted_min_distance_m=1.2)
+    assert ctrl.safety_m == 0.75
+    assert not ctrl._executed_ok(opt, 0.0, np.zeros(3), (0.0, 0.0), obs)
+    assert not opt.feasible and opt.usable
+    assert abs(opt.predicted_min_distance_m - 0.4) < 1e-9
+    assert "executed motion" in opt.reason and ctrl.rejected_moving == 1
+    # far enough: kept
+    far = Observation(0.0, np.array([[1.5, 0.9]]), np.zeros((1, 2)), np.array([0.2]))
+    ok = Option("replan", True, plan=ctrl.plan, usable=True, time_loss_s=0.0, predicted_min_distance_m=1.2)
+    assert ctrl._executed_ok(ok, 0.0, np.zeros(3), (0.0, 0.0), far) and ok.feasible

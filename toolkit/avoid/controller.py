@@ -45,13 +45,15 @@ from ..timing import validate_robot
 from .decision import choice_reason, choose, decide, why_not
 from .estimate import ObstacleTracker
 from .filter import WheelJerkFilter, arc_step, deadbeat_command, jerk_target, parked, rest_reachable, step_command
-from .monitor import predict_clearance, robot_radius
+from .clearance import positions_on_arcs
+from .monitor import predict_clearance, robot_radius, segment_min
 from .nominal import nominal_trajectory
 from .evade import resume_option
 from .replan import ReplanNLP, replan_option
 from .rescale import RescaleQP
 from .types import (
     STRATEGIES,
+    SUBSTEPS,
     AvoidanceSettings,
     DecisionContext,
     Observation,
@@ -136,6 +138,7 @@ class AvoidanceController:
         self.clipped = 0
         self.guarded = 0  # commands the static guard replaced
         self.rejected_static = 0  # plans not adopted: their executed motion fails the static certificate
+        self.rejected_moving = 0  # plans not taken as feasible: their executed motion comes within N
         self.events: list[dict] = []
         self.reasons: list[str] = []
         self.plans: list[dict] = []
@@ -408,9 +411,30 @@ class AvoidanceController:
             arcs = self.predict_executed(plan, t1, pose1, prev, acc)
         except ToolkitError:  # a prediction that fails cannot certify the plan
             return -math.inf
+        return self._arcs_gap(arcs)
+
+    def _arcs_gap(self, arcs) -> float:
         cert = certify_motion(arcs, self.scenario, check_goal=False)
         gap = min(cert.min_clearance_m, cert.bounds_margin_m)
         return gap if math.isfinite(gap) or gap == math.inf else -math.inf
+
+    def executed_clearance(self, arcs, obs: Observation, t1: float, span_s: float) -> float:
+        """Least predicted centre distance (m, less each obstacle's contact excess) from the
+        executed motion ``arcs`` (starting at ``t1``) to the observed obstacles over ``span_s``
+        (held at its last pose after its end), on the fine grid, linear in between; NaN counts
+        as -inf."""
+        if not len(obs.positions):
+            return math.inf
+        Ts, D = self.robot.sample_time_s, self.robot.wheel_base_m
+        t = np.linspace(0.0, span_s, int(round(span_s / Ts)) * SUBSTEPS + 1)
+        vr = arcs.v_mps + 0.5 * D * arcs.omega_radps
+        vl = arcs.v_mps - 0.5 * D * arcs.omega_radps
+        xy = positions_on_arcs(arcs.poses, vr, vl, Ts, D, t)
+        d, _ = segment_min(xy[None] - obs.predict(t1 + t))
+        if obs.excess_m is not None:
+            d = d - obs.excess_m
+        least = float(np.min(d))
+        return least if not math.isnan(least) else -math.inf
 
     def _static_gap(self, pose, vr: float, vl: float) -> float:
         """Least static clearance and bounds margin (m) of the arc the command drives."""
@@ -487,7 +511,7 @@ class AvoidanceController:
         history = np.array(self.poses[-st.history_samples:])[:, :2]
         chosen, options = decide(self.strategy, self.plan, obs, t1, self._state(nxt, wheels, history=history), ctx,
                                  current_min_m=float(d_pred[i_min]))
-        while chosen is not None and not self._executed_ok(chosen, t1, nxt, wheels):
+        while chosen is not None and not self._executed_ok(chosen, t1, nxt, wheels, obs):
             if ctx.clock() >= ctx.deadline_s:  # the budget is spent: the plan stays, decide again next sample
                 chosen, ctx.continue_next = None, True
                 break
@@ -541,20 +565,36 @@ class AvoidanceController:
                                   min(st.retry_s * 2 ** max(self._fails - 2, 0), st.retry_backoff_max * st.retry_s))
         self.events.append(ev)
 
-    def _executed_ok(self, opt: Option, t1: float, nxt, wheels) -> bool:
+    def _executed_ok(self, opt: Option, t1: float, nxt, wheels, obs: Observation | None = None) -> bool:
         """The option's plan, as the controller would execute it from ``t1``, keeps the
-        static clearance and the bounds (:meth:`executed_gap`); if not, the option is marked
-        infeasible and unusable, with the reason (True when the check is off)."""
+        static clearance and the bounds (:meth:`executed_gap`; if not, the option is marked
+        infeasible and unusable) and, for a feasible option, N from the obstacles ``obs``
+        (:meth:`executed_clearance`; if not, it is marked infeasible, still usable as a best
+        effort at that distance). True when the check is off."""
         if not self.settings.certify_executed or opt.plan is None:
             return True
-        gap = self.executed_gap(opt.plan, t1, nxt, wheels, self.acc)
-        if gap >= -CERT_TOL_M:
+        try:
+            arcs = self.predict_executed(opt.plan, t1, nxt, wheels, self.acc)
+        except ToolkitError:  # a prediction that fails cannot certify the plan
+            arcs = None
+        gap = -math.inf if arcs is None else self._arcs_gap(arcs)
+        if gap < -CERT_TOL_M:
+            opt.feasible = opt.usable = False
+            opt.reason = (f"{opt.reason}; " if opt.reason else "") + (
+                f"its executed motion (tracking and jerk filter) would enter a static clearance or leave the "
+                f"bounds by {-gap:.4f} m")
+            self.rejected_static += 1
+            return False
+        if obs is None or not opt.feasible:
             return True
-        opt.feasible = opt.usable = False
+        d_exec = self.executed_clearance(arcs, obs, t1, self.ctx.verify_s)
+        if d_exec >= self.safety_m:
+            return True
+        opt.feasible = False
+        opt.predicted_min_distance_m = min(opt.predicted_min_distance_m, d_exec)
         opt.reason = (f"{opt.reason}; " if opt.reason else "") + (
-            f"its executed motion (tracking and jerk filter) would enter a static clearance or leave the "
-            f"bounds by {-gap:.4f} m")
-        self.rejected_static += 1
+            f"its executed motion (tracking and jerk filter) would come within {d_exec:.3f} m of an obstacle (< N)")
+        self.rejected_moving += 1
         return False
 
     def _resume(self, t, obs, nxt, wheels, d_pred, t_pred, i_min) -> None:
@@ -566,7 +606,7 @@ class AvoidanceController:
         t_dec = time.perf_counter()
         retrace = np.array(self.poses[stash[2]:] + [nxt])
         opt = resume_option(stash[0], stash[1], obs, t1, self._state(nxt, wheels, retrace=retrace), self.ctx)
-        ok = opt.feasible and self._executed_ok(opt, t1, nxt, wheels)
+        ok = opt.feasible and self._executed_ok(opt, t1, nxt, wheels, obs)
         solve = time.perf_counter() - t_dec
         self.decision_times_s.append(solve)
         if ok:
@@ -594,7 +634,7 @@ class AvoidanceController:
             opt = replan_option(self.plan, obs, t1, self._state(nxt, wheels), self.ctx)
         finally:
             self.ctx.deadline_s = deadline
-        ok = opt.feasible and opt.time_loss_s < -st.improve_gain_s and self._executed_ok(opt, t1, nxt, wheels)
+        ok = opt.feasible and opt.time_loss_s < -st.improve_gain_s and self._executed_ok(opt, t1, nxt, wheels, obs)
         solve = time.perf_counter() - t_dec
         self.decision_times_s.append(solve)
         if opt.detail.get("cut") and not opt.feasible:  # the budget cut it: continued at the next sample

@@ -278,6 +278,7 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", no
         "step_time_s": step_time_stats(ctrl.step_times_s, Ts),
         "static_guard_commands": int(ctrl.guarded),
         "executed_plans_rejected": int(ctrl.rejected_static),
+        "executed_plans_within_n": int(ctrl.rejected_moving),
         "goal_reversal_mps": goal_reversal(poses_a, v_a, t_rows, scenario.goal_m),
         "duration_s": round(duration, 6),
         "nominal_duration_s": round(nominal_duration, 6),

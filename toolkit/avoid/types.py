@@ -301,7 +301,9 @@ class AvoidanceSettings:
         return from a refuge) the motion the controller will execute on it (its tracker and
         jerk filter stepped on the plan, integrated as exact arcs) is certified against the
         static obstacles and the bounds; a plan whose executed motion would enter them is
-        not adopted (the next option is taken).
+        not adopted (the next option is taken). The same prediction must keep N from the
+        observed obstacles (over ``verify``'s span, less each obstacle's contact excess), or the
+        plan counts as infeasible (it can still be a best effort).
     predict_s : that prediction covers at most this long, or until the plan has arrived and
         the robot is at rest (s).
     noise_inflation_sigmas : the monitor, the re-timing QP and the re-optimisation take each
