@@ -513,3 +513,62 @@ def test_an_option_whose_executed_motion_comes_within_n_is_only_a_best_effort(mo
     far = Observation(0.0, np.array([[1.5, 0.9]]), np.zeros((1, 2)), np.array([0.2]))
     ok = Option("replan", True, plan=ctrl.plan, usable=True, time_loss_s=0.0, predicted_min_distance_m=1.2)
     assert ctrl._executed_ok(ok, 0.0, np.zeros(3), (0.0, 0.0), far) and ok.feasible
+
+
+def test_a_best_effort_is_judged_and_reported_at_its_executed_distance(monkeypatch):
+    """A feasible option demoted by its executed motion, and a best effort whose plan passes
+    0.7 m: the best effort's executed motion (a straight run along y = 0) passes 0.1 m from a
+    fixed obstacle at (1.5, 0.1), no better than the current plan's 0.3 m, so it is not adopted
+    as a best effort predicted at 0.7 m; with its executed motion at y = -0.5 (0.6 m) it is,
+    at 0.6 m."""
+    import dataclasses
+
+    from toolkit.avoid import controller as controller_mod
+    from toolkit.avoid.types import Observation, Option
+    from toolkit.motion import arcs_from_commands
+
+    sc, ctrl = _open_room_controller()
+    Ts, D = sc.robot.sample_time_s, sc.robot.wheel_base_m
+    n = int(round(10.0 / Ts))
+    on_axis = arcs_from_commands(np.zeros(3), [0.3] * n, [0.3] * n, Ts, D)
+    aside = arcs_from_commands(np.array([0.0, -0.5, 0.0]), [0.3] * n, [0.3] * n, Ts, D)
+    obs = Observation(0.0, np.array([[1.5, 0.1]]), np.zeros((1, 2)), np.array([0.2]))
+    ctrl.poses = [np.zeros(3)]
+    for b_arcs, want in ((on_axis, None), (aside, 0.6)):
+        plan_b = dataclasses.replace(ctrl.plan)
+        monkeypatch.setattr(ctrl, "predict_executed",
+                            lambda plan, *a, _b=plan_b, _arcs=b_arcs: _arcs if plan is _b else on_axis)
+        a = Option("replan", True, plan=ctrl.plan, usable=True, time_loss_s=0.0, predicted_min_distance_m=1.2)
+        b = Option("speed_up", False, plan=plan_b, usable=True, time_loss_s=1.0, predicted_min_distance_m=0.7,
+                   reason="plan at 0.7 m")
+        monkeypatch.setattr(controller_mod, "decide", lambda *args, _o=(a, [a, b]), **kw: _o)
+        ctrl._trigger(0.0, obs, np.zeros(3), (0.0, 0.0), np.array([0.3]), np.array([1.0]), 0)
+        ev = ctrl.events[-1]
+        if want is None:
+            assert ev["action"] == "none"
+        else:
+            assert ev["action"] == "speed_up" and ev["best_effort"]
+            assert abs(ev["new_predicted_min_distance_m"] - want) < 1e-9
+
+
+def test_the_executed_check_stops_shortly_after_the_arrival():
+    """A 2 m run that arrives and rests at the goal: an obstacle walking onto the goal 4 s after
+    the arrival is 1 m away (> N) 2 s after it, and the run ends at the arrival: the plan stays
+    feasible (held at the goal for the whole verification span it would come within N)."""
+    from toolkit.avoid.types import Observation, Option
+    from toolkit.scenario import scenario_from_dict
+
+    sc = scenario_from_dict({"name": "open", "bounds": {"x": [-1, 5], "y": [-3, 3]}, "start": [0.0, 0.0],
+                             "goal": [2.0, 0.0], "obstacles": []})
+    ctrl = AvoidanceController(sc, np.column_stack([np.linspace(0.0, 2.0, 20), np.zeros(20)]), strategy="auto")
+    arcs = ctrl.predict_executed(ctrl.plan, 0.0, ctrl.start_pose, (0.0, 0.0), ctrl.acc)
+    t_arrive = len(arcs.v_mps) * sc.robot.sample_time_s
+    assert t_arrive + 2.0 < ctrl.ctx.verify_s  # the case: the span would reach past the settling
+    t_reach = t_arrive + 4.0
+    obs = Observation(0.0, np.array([[2.0 + 0.5 * t_reach, 0.0]]), np.array([[-0.5, 0.0]]), np.array([0.2]))
+    opt = Option("replan", True, plan=ctrl.plan, usable=True, time_loss_s=0.0, predicted_min_distance_m=1.0)
+    assert ctrl._executed_ok(opt, 0.0, ctrl.start_pose, (0.0, 0.0), obs) and opt.feasible
+    # the check does look up to then: the same obstacle reaching the goal 1 s after the arrival demotes it
+    early = Observation(0.0, np.array([[2.0 + 0.5 * (t_reach - 3.0), 0.0]]), np.array([[-0.5, 0.0]]), np.array([0.2]))
+    opt2 = Option("replan", True, plan=ctrl.plan, usable=True, time_loss_s=0.0, predicted_min_distance_m=1.0)
+    assert not ctrl._executed_ok(opt2, 0.0, ctrl.start_pose, (0.0, 0.0), early) and not opt2.feasible

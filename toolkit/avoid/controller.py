@@ -52,6 +52,7 @@ from .evade import resume_option
 from .replan import ReplanNLP, replan_option
 from .rescale import RescaleQP
 from .types import (
+    SETTLE_S,
     STRATEGIES,
     SUBSTEPS,
     AvoidanceSettings,
@@ -570,9 +571,13 @@ class AvoidanceController:
         static clearance and the bounds (:meth:`executed_gap`; if not, the option is marked
         infeasible and unusable) and, for a feasible option, N from the obstacles ``obs``
         (:meth:`executed_clearance`; if not, it is marked infeasible, still usable as a best
-        effort at that distance). True when the check is off."""
+        effort at that distance). A best effort's distance becomes its executed one when that
+        is lower (False then, so that the choice is made again on it; once per option).
+        True when the check is off."""
         if not self.settings.certify_executed or opt.plan is None:
             return True
+        if "executed_min_distance_m" in opt.detail:  # checked already at this decision
+            return opt.feasible or opt.usable
         try:
             arcs = self.predict_executed(opt.plan, t1, nxt, wheels, self.acc)
         except ToolkitError:  # a prediction that fails cannot certify the plan
@@ -580,14 +585,23 @@ class AvoidanceController:
         gap = -math.inf if arcs is None else self._arcs_gap(arcs)
         if gap < -CERT_TOL_M:
             opt.feasible = opt.usable = False
+            opt.detail["executed_min_distance_m"] = -math.inf
             opt.reason = (f"{opt.reason}; " if opt.reason else "") + (
                 f"its executed motion (tracking and jerk filter) would enter a static clearance or leave the "
                 f"bounds by {-gap:.4f} m")
             self.rejected_static += 1
             return False
-        if obs is None or not opt.feasible:
+        if obs is None:
             return True
-        d_exec = self.executed_clearance(arcs, obs, t1, self.ctx.verify_s)
+        d_exec = self.executed_clearance(arcs, obs, t1, self._executed_span_s(opt.plan, arcs))
+        opt.detail["executed_min_distance_m"] = d_exec
+        if not opt.feasible:  # a best effort: at most what it would execute
+            lowered = not d_exec >= opt.predicted_min_distance_m  # NaN: lowered
+            if lowered:
+                opt.predicted_min_distance_m = d_exec
+                opt.reason = (f"{opt.reason}; " if opt.reason else "") + (
+                    f"its executed motion (tracking and jerk filter) would come within {d_exec:.3f} m of an obstacle")
+            return not lowered
         if d_exec >= self.safety_m:
             return True
         opt.feasible = False
@@ -596,6 +610,16 @@ class AvoidanceController:
             f"its executed motion (tracking and jerk filter) would come within {d_exec:.3f} m of an obstacle (< N)")
         self.rejected_moving += 1
         return False
+
+    def _executed_span_s(self, plan: Trajectory, arcs) -> float:
+        """How long (s) the executed motion is checked against the obstacles: ``verify``'s span,
+        or, when it arrives at the goal and rests there before ``predict_s``, ``SETTLE_S``
+        past its arrival (the run ends there; the plan's own check stops there too)."""
+        Ts = self.robot.sample_time_s
+        n = len(arcs.v_mps)
+        if math.isfinite(plan.t_end) and n < max(1, int(math.ceil(self.settings.predict_s / Ts))):
+            return min(self.ctx.verify_s, n * Ts + SETTLE_S)
+        return self.ctx.verify_s
 
     def _resume(self, t, obs, nxt, wheels, d_pred, t_pred, i_min) -> None:
         """Holding at (or heading for) a refuge: return to the path once that keeps N."""

@@ -302,8 +302,9 @@ class AvoidanceSettings:
         jerk filter stepped on the plan, integrated as exact arcs) is certified against the
         static obstacles and the bounds; a plan whose executed motion would enter them is
         not adopted (the next option is taken). The same prediction must keep N from the
-        observed obstacles (over ``verify``'s span, less each obstacle's contact excess), or the
-        plan counts as infeasible (it can still be a best effort).
+        observed obstacles (over ``verify``'s span, or up to ``SETTLE_S`` past an arrival at the
+        goal; less each obstacle's contact excess), or the plan counts as infeasible (it can
+        still be a best effort); a best effort counts at its executed distance when that is lower.
     predict_s : that prediction covers at most this long, or until the plan has arrived and
         the robot is at rest (s).
     noise_inflation_sigmas : the monitor, the re-timing QP and the re-optimisation take each
