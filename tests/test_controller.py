@@ -572,3 +572,30 @@ def test_the_executed_check_stops_shortly_after_the_arrival():
     early = Observation(0.0, np.array([[2.0 + 0.5 * (t_reach - 3.0), 0.0]]), np.array([[-0.5, 0.0]]), np.array([0.2]))
     opt2 = Option("replan", True, plan=ctrl.plan, usable=True, time_loss_s=0.0, predicted_min_distance_m=1.0)
     assert not ctrl._executed_ok(opt2, 0.0, ctrl.start_pose, (0.0, 0.0), early) and not opt2.feasible
+
+
+def test_a_best_effort_lowered_to_its_executed_distance_survives_a_spent_budget(monkeypatch):
+    """The only option, a best effort whose plan passes 0.7 m but whose executed motion (a
+    straight run along y = -0.5) passes 0.6 m from a fixed obstacle at (1.5, 0.1): with the
+    decision budget spent it is still adopted, at 0.6 m (choosing again needs no new prediction)."""
+    import dataclasses
+
+    from toolkit.avoid import controller as controller_mod
+    from toolkit.avoid.types import Observation, Option
+    from toolkit.motion import arcs_from_commands
+
+    sc, ctrl = _open_room_controller()
+    Ts, D = sc.robot.sample_time_s, sc.robot.wheel_base_m
+    n = int(round(10.0 / Ts))
+    aside = arcs_from_commands(np.array([0.0, -0.5, 0.0]), [0.3] * n, [0.3] * n, Ts, D)
+    monkeypatch.setattr(ctrl, "predict_executed", lambda *a, **k: aside)
+    obs = Observation(0.0, np.array([[1.5, 0.1]]), np.zeros((1, 2)), np.array([0.2]))
+    b = Option("speed_up", False, plan=dataclasses.replace(ctrl.plan), usable=True, time_loss_s=1.0,
+               predicted_min_distance_m=0.7, reason="plan at 0.7 m")
+    monkeypatch.setattr(controller_mod, "decide", lambda *args, **kw: (b, [b]))
+    ctrl.poses = [np.zeros(3)]
+    ctrl.ctx.deadline_s = -math.inf  # spent
+    ctrl._trigger(0.0, obs, np.zeros(3), (0.0, 0.0), np.array([0.3]), np.array([1.0]), 0)
+    ev = ctrl.events[-1]
+    assert ev["action"] == "speed_up" and ev["best_effort"]
+    assert abs(ev["new_predicted_min_distance_m"] - 0.6) < 1e-9

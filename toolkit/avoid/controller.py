@@ -513,10 +513,12 @@ class AvoidanceController:
         chosen, options = decide(self.strategy, self.plan, obs, t1, self._state(nxt, wheels, history=history), ctx,
                                  current_min_m=float(d_pred[i_min]))
         while chosen is not None and not self._executed_ok(chosen, t1, nxt, wheels, obs):
-            if ctx.clock() >= ctx.deadline_s:  # the budget is spent: the plan stays, decide again next sample
-                chosen, ctx.continue_next = None, True
-                break
             chosen = choose(options, float(d_pred[i_min]), ctx)
+            if chosen is not None and "executed_min_distance_m" in chosen.detail:
+                continue  # predicted already (a best effort at its executed distance): no new work
+            if chosen is not None and ctx.clock() >= ctx.deadline_s:
+                # the budget is spent: the plan stays, decide again next sample
+                chosen, ctx.continue_next = None, True
         solve = time.perf_counter() - t_dec
         self.decision_times_s.append(solve)
         ev = {"t_s": round(t, 6), "obstacle": i_min, "predicted_min_distance_m": round(float(d_pred[i_min]), 6),
