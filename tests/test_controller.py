@@ -485,9 +485,12 @@ def test_executed_clearance_of_a_straight_run_is_the_closed_form():
     t_star = (0.9 + 0.2) / (0.09 + 0.04)
     want = math.hypot(0.3 * t_star - 3.0, 1.0 - 0.2 * t_star)
     assert abs(ctrl.executed_clearance(arcs, crossing, 0.0, 10.0) - want) < 1e-9
-    # observed at t1 = 2 s: the same motion starting then sees the obstacle 2 s further on
+    # the motion starting at t1 = 2 s, the obstacle observed then at (3, -0.6) with the same
+    # velocity: r(t) = (0.3 t - 3, 0.6 - 0.2 t) in the motion's own time t
     later = Observation(2.0, np.array([[3.0, -0.6]]), np.array([[0.0, 0.2]]), np.array([0.2]))
-    assert abs(ctrl.executed_clearance(arcs, later, 2.0, 10.0) - want) > 1e-3
+    t_late = (0.9 + 0.12) / (0.09 + 0.04)
+    want_late = math.hypot(0.3 * t_late - 3.0, 0.6 - 0.2 * t_late)
+    assert abs(ctrl.executed_clearance(arcs, later, 2.0, 10.0) - want_late) < 1e-9
 
 
 def test_an_option_whose_executed_motion_comes_within_n_is_only_a_best_effort(monkeypatch):
