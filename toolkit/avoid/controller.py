@@ -404,17 +404,10 @@ class AvoidanceController:
                 break
         return arcs_from_commands(np.asarray(pose1, dtype=float), vrs, vls, Ts, D)
 
-    def executed_gap(self, plan: Trajectory, t1: float, pose1, prev, acc) -> float:
-        """Least static clearance and bounds margin (m) of :meth:`predict_executed`'s motion
-        (negative: it would enter a static obstacle's clearance or leave the bounds; NaN
-        counts as -inf)."""
-        try:
-            arcs = self.predict_executed(plan, t1, pose1, prev, acc)
-        except ToolkitError:  # a prediction that fails cannot certify the plan
-            return -math.inf
-        return self._arcs_gap(arcs)
-
-    def _arcs_gap(self, arcs) -> float:
+    def executed_gap(self, arcs) -> float:
+        """Least static clearance and bounds margin (m) of an executed motion ``arcs`` (as
+        :meth:`predict_executed` returns; negative: it would enter a static obstacle's
+        clearance or leave the bounds; NaN counts as -inf)."""
         cert = certify_motion(arcs, self.scenario, check_goal=False)
         gap = min(cert.min_clearance_m, cert.bounds_margin_m)
         return gap if math.isfinite(gap) or gap == math.inf else -math.inf
@@ -584,7 +577,7 @@ class AvoidanceController:
             arcs = self.predict_executed(opt.plan, t1, nxt, wheels, self.acc)
         except ToolkitError:  # a prediction that fails cannot certify the plan
             arcs = None
-        gap = -math.inf if arcs is None else self._arcs_gap(arcs)
+        gap = -math.inf if arcs is None else self.executed_gap(arcs)
         if gap < -CERT_TOL_M:
             opt.feasible = opt.usable = False
             opt.detail["executed_min_distance_m"] = -math.inf
