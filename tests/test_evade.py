@@ -110,3 +110,37 @@ def test_refuge_candidates_keep_static_clearance_and_bounds(paper):
     arrive = t + 0.4 + lengths[0] / 0.3
     tt = np.linspace(arrive, t + 18.0, 200)
     assert np.min(np.hypot(*(refuge[:2] - HEAD_ON.position(tt)).T)) >= score - 0.01  # sampled every 0.2 s
+
+
+def _first_failed_nlp(events):
+    """The first trigger event whose window-NLP option is infeasible."""
+    for e in events:
+        nlp = [o for o in e.get("options") or () if o["action"] == "replan" and not o.get("mode")]
+        if e.get("trigger") is None and nlp and not nlp[0]["feasible"]:
+            return e, nlp[0]
+    return None, None
+
+
+def test_evade_early_tries_the_evasion_in_the_same_step(paper):
+    """With a budget (one that never runs out here: the iteration caps decide, so the run
+    repeats) and ``evade_early``, the window NLP that fails gets one start and the evasive
+    manoeuvre is evaluated in the same step; without it, the NLP also tries its deflected
+    start and the evasion waits for a later sample."""
+    sc0, nom = paper
+    sc = sc0.with_changes(moving_obstacles=(HEAD_ON,))
+    N = sc.safety_distance_m
+    runs = {early: run_avoidance(sc, nominal=nom, strategy="auto", decision_budget_s=1e6, evade_early=early)
+            for early in (True, False)}
+    ev, nlp = _first_failed_nlp(runs[True].summary["events"])
+    assert ev is not None
+    assert [s["start"] for s in nlp["nlp_starts"]] == ["plan"]
+    assert any(o.get("mode") == "evade" for o in ev["options"])  # in the same step
+    ev_late, nlp_late = _first_failed_nlp(runs[False].summary["events"])
+    assert [s["start"] for s in nlp_late["nlp_starts"]] == ["plan", "hint0"]
+    assert not any(o.get("mode") == "evade" for o in ev_late["options"])
+    # the evasion comes at least a sample sooner, and the motion executed keeps N
+    first_evade = {k: min(e["t_s"] for e in r.summary["events"] if e.get("mode") == "evade") for k, r in runs.items()}
+    assert first_evade[True] < first_evade[False]
+    run = runs[True]
+    assert run.summary["safety_kept"] and run.summary["goal_reached"]
+    assert independent_min_distance(run, HEAD_ON) >= N - 1e-3

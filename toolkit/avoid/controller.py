@@ -109,6 +109,7 @@ class AvoidanceController:
                                    horizon_s=float(st.horizon_s), window_s=st.rescale_window_s,
                                    rescale_direction=st.rescale_direction, evade=bool(st.evade),
                                    evade_inline_iterations=int(st.evade_inline_iterations),
+                                   evade_early=bool(st.evade_early),
                                    jerk_limited=bool(st.jerk_limited), best_effort_gain_m=float(st.best_effort_gain_m),
                                    nlp_static_margin_m=float(st.nlp_static_margin_m),
                                    nlp_chain_overreach_m=float(st.nlp_chain_overreach_m),

@@ -35,7 +35,12 @@ def decide(strategy: str, plan: Trajectory, obs: Observation, t_start: float, st
     feasible option that the budget cut sets ``ctx.continue_next`` (decide again at the next
     sample): if the window NLP was cut before any start converged, it continues from its
     iterate then (once: :func:`unfinished`), the evasive manoeuvres after it; evasive
-    manoeuvres the budget cut are tried first at the next sample. With ``ctx.retime_first`` and
+    manoeuvres the budget cut are tried first at the next sample. With a budget and
+    ``ctx.evade_early`` the window NLP gets one start; if that start ends without an answer
+    (converged short of N, or at its iteration cap) the evasive manoeuvres follow in the
+    same step if time is left (else first at the next sample); if the budget cut it, it
+    continues at the next sample as above.
+    With ``ctx.retime_first`` and
     ``auto``, a feasible re-timing ends the decision (``ctx.improve_next``: the window NLP
     tries to improve on it from the next sample).
     """
@@ -62,9 +67,10 @@ def decide(strategy: str, plan: Trajectory, obs: Observation, t_start: float, st
             starts = options[-1].detail.get("starts") or ()
             if ctx.evade and not any(o.feasible for o in options):
                 used = sum(st["iterations"] for st in starts)
+                early = budget and ctx.evade_early  # the budget left goes to the evasive manoeuvres
                 if budget and unfinished(starts):
                     ctx.continue_next = True  # the NLP continues at the next sample, evasion after it
-                elif used <= ctx.evade_inline_iterations and ctx.clock() < ctx.deadline_s:
+                elif (early or used <= ctx.evade_inline_iterations) and ctx.clock() < ctx.deadline_s:
                     evasions = evade_options(plan, obs, t_start, state, ctx)
                     options.extend(evasions)
                     ctx.pending_evade = budget and not any(o.feasible for o in evasions) and any(

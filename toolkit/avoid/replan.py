@@ -330,7 +330,7 @@ class ReplanNLP:
               hints=(), pre=(), static_margin_m: float = 0.01, budget_iterations: int | None = None,
               reverse: bool = False, use_previous: bool = True, starts=(), u_prev2=None,
               jerk_limited: bool = False, deadline_s: float = math.inf, clock=time.perf_counter,
-              chain_overreach_m: float = 0.02):
+              chain_overreach_m: float = 0.02, max_starts: int | None = None):
         """Solve the window NLP from one or more starts.
 
         Starts, in order: each of ``pre`` (other plans from the same state, e.g. a re-timed
@@ -355,7 +355,8 @@ class ReplanNLP:
         which bind only with ``jerk_limited``; ``chain_overreach_m``: the chains of discs of
         the polygons and map cells (:func:`toolkit.avoid.cover.static_cover`), and a start
         whose answer enters chain discs outside the slots is solved again with them (the
-        module docstring). The best result (no slack left, then the earliest
+        module docstring); ``max_starts``: at most this many starts (their disc retries not
+        counted; None: no limit). The best result (no slack left, then the earliest
         arrival) is returned as a dict with ``ok``, ``status``, ``U`` (M, 2), ``X``, ``tau_e``
         (rejoin time on ``base``), ``base`` (the trajectory rejoined), ``arrival_s``,
         ``slack_m2`` (largest obstacle-constraint slack), ``iterations``, ``solve_time_s``,
@@ -423,6 +424,8 @@ class ReplanNLP:
             i_start += 1
             retry = name.endswith(DISC_RETRY)  # part of its start: exempt from the iteration budget
             if starts and ((not retry and sum(x["iterations"] for x in starts) >= budget) or clock() >= deadline_s):
+                break
+            if not retry and max_starts is not None and sum(not x["start"].endswith(DISC_RETRY) for x in starts) >= max_starts:
                 break
             t_s = time.perf_counter()
             near = None if guess is None else np.asarray(guess[0])[:2].T
@@ -846,9 +849,11 @@ def replan_option(plan: Trajectory, obs: Observation, t_start: float, state: Rob
     # starts: any feasible re-timed plans first (their windows are feasible starts), the plan
     # (or the previous solution), then a guess that goes around the obstacles
     pre = tuple(state.hints)[:1]
-    post = (deflected_start(plan, obs, t_start, nlp.M * nlp.Ts, need),)
+    # with a budget and evade_early one start only: the budget left goes to the evasive manoeuvres
+    early = ctx.evade and ctx.evade_early and math.isfinite(ctx.deadline_s)
+    post = () if early else (deflected_start(plan, obs, t_start, nlp.M * nlp.Ts, need),)
     res = nlp.solve(plan, obs, t_start, state.pose, state.wheels, need, ctx.scenario, hints=post, pre=pre,
-                    **jerk_args(state, ctx))
+                    max_starts=1 if early else None, **jerk_args(state, ctx))
     return checked_option(res, plan, obs, t_start, state, ctx, t0)
 
 

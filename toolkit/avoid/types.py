@@ -219,6 +219,12 @@ class AvoidanceSettings:
     verify_extra_s : a new plan is verified this long past the window or horizon (s).
     evade_inline_iterations : evasive manoeuvres join a decision only if the window NLP used
         at most this many IPOPT iterations (about 1.2 ms each), else the next sample's (1).
+    evade_early : with a decision budget, the window NLP gets one start at a trigger; if it
+        ends without an answer (converged short of N, or at its iteration cap) no other
+        start is tried and it is not continued: the evasive manoeuvres are tried in the same
+        step with the budget left (if the budget cuts them, first at the next sample). A
+        start the budget cut continues at the next sample, as without it. Without a budget
+        it has no effect.
     best_effort_gain_m : a best-effort plan must beat the current plan's predicted closest
         approach by this much (m).
     retry_backoff_max : the retry delay grows to at most this many ``retry_s`` (1).
@@ -332,6 +338,7 @@ class AvoidanceSettings:
     jerk_feedback_gain: float = 0.5
     verify_extra_s: float = 2.0
     evade_inline_iterations: int = 40
+    evade_early: bool = True
     best_effort_gain_m: float = 0.02
     retry_backoff_max: float = 3.0
     improve_max_fails: int = 4
@@ -464,6 +471,7 @@ class DecisionContext:
     verify_s: float = 10.0
     evade: bool = True
     evade_inline_iterations: int = 40
+    evade_early: bool = False
     pending_evade: bool = False
     jerk_limited: bool = False
     best_effort_gain_m: float = 0.02
