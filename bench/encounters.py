@@ -3,7 +3,7 @@
 Run:  python bench/encounters.py [--n 500] [--workers 2] [--seed 0] [--csv FILE]
       [--noise 0.02] [--latency 1] [--dropout 0.0] [--jerk-limited | --no-jerk-limited]
       [--decision-budget 0.1 | --decision-budget none] [--decision-clock cpu | wall]
-      [--retime-first | --no-retime-first]
+      [--retime-first | --no-retime-first] [--evade-early | --no-evade-early]
 
 A thin caller of :func:`toolkit.avoid.study.run_encounters` (also ``path-toolkit encounters``).
 
@@ -32,10 +32,14 @@ no strategy could solve, by reason.
 Real time: the bench runs the controller with a decision budget per step
 (``--decision-budget``, default 0.1 s of the 0.2 s sample time; see
 ``AvoidanceSettings.decision_budget_s``) and ``auto`` adopting a feasible re-timing at once,
-the NLP improving on it from the next sample (``--retime-first``, default on), and prints
-the step times: the steps that took a decision at a trigger and all steps, wall clock
-(median, p99, max, share over Ts) and CPU time (``time.process_time``, less
-load-dependent), with the load average the workers saw and the machine's before and after.
+the NLP improving on it from the next sample (``--retime-first``, default on), and a window
+NLP whose one start fails followed by the evasive manoeuvres in the same step
+(``--evade-early``, default on; ``AvoidanceSettings.evade_early``), and prints the step
+times: the steps that took a decision at a trigger and all steps, wall clock (median, p99,
+max, share over Ts) and CPU time (``time.process_time``, less load-dependent), with the load
+average the workers saw and the machine's before and after; and the trigger episodes
+(``toolkit.avoid.study.trigger_episodes``: from a trigger decision to the one that adopts a
+plan keeping N), their samples and the CPU time of their decision steps.
 The budget is measured on the process's CPU time by default (``--decision-clock cpu``): on
 a shared, loaded machine each decision then gets what it would with a core to itself (the
 target's "two bench workers" on two cores), so the safety figures do not depend on other
@@ -79,13 +83,15 @@ def main(argv=None):
                     help="the clock the budget is measured on (default cpu)")
     ap.add_argument("--retime-first", action=argparse.BooleanOptionalAction, default=True,
                     help="auto adopts a feasible re-timing at once, the NLP improving on it later (default on)")
+    ap.add_argument("--evade-early", action=argparse.BooleanOptionalAction, default=True,
+                    help="with a budget, evasive manoeuvres right after a failed window-NLP start (default on)")
     ap.add_argument("--jerk-limited", action=argparse.BooleanOptionalAction, default=None,
                     help="jerk-limited wheel commands (ruckig filter; default: run_avoidance's default)")
     ap.add_argument("--only", default=None,
                     help="comma-separated encounter ids: run just those (same seeds as in the full study)")
     a = ap.parse_args(argv)
     opts = {"horizon_s": a.horizon, "nlp_window_s": a.nlp_window, "decision_budget_s": a.decision_budget,
-            "decision_clock": a.decision_clock, "retime_first": a.retime_first}
+            "decision_clock": a.decision_clock, "retime_first": a.retime_first, "evade_early": a.evade_early}
     if a.jerk_limited is not None:
         opts["jerk_limited"] = a.jerk_limited
     load0 = os.getloadavg()
@@ -98,7 +104,8 @@ def main(argv=None):
     jl = {True: " --jerk-limited", False: " --no-jerk-limited", None: ""}[a.jerk_limited]
     sense = f" --noise {a.noise:g} --latency {a.latency} --dropout {a.dropout:g}" if (a.noise or a.latency or a.dropout) else ""
     budget = (f" --decision-budget {a.decision_budget if a.decision_budget is not None else 'none'}"
-              f" --decision-clock {a.decision_clock}" + ("" if a.retime_first else " --no-retime-first"))
+              f" --decision-clock {a.decision_clock}" + ("" if a.retime_first else " --no-retime-first")
+              + ("" if a.evade_early else " --no-evade-early"))
     only = f" --only {a.only}" if a.only else ""
     print(f"bench/encounters.py --n {a.n}{only} --workers {a.workers} --seed {a.seed}{jl}{sense}{budget}: "
           f"{wall:.0f} s wall ({os.cpu_count()} cores, shared; load average 1/5/15 min before "

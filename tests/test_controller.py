@@ -310,7 +310,8 @@ def test_study_rows_identical_whatever_the_executor(tmp_path):
 
     scenes = [str(DATA / "sparse_3.json")]
     timing = {"wall_s", "solve_times_s", "rescale_times_s", "replan_times_s", "nlp_times_s", "decision_times_s",
-              "step_times_s", "step_cpu_s", "trigger_times_s", "trigger_cpu_times_s", "load_1min"}
+              "step_times_s", "step_cpu_s", "trigger_times_s", "trigger_cpu_times_s", "load_1min",
+              "episode_cpu_s"}
     a = run_encounters(2, scenes, strategies=("none", "rescale"), csv_path=tmp_path / "a.csv")
     with ThreadPoolExecutor(2) as ex:
         b = run_encounters(2, scenes, strategies=("none", "rescale"), executor=ex)
@@ -602,3 +603,30 @@ def test_a_best_effort_lowered_to_its_executed_distance_survives_a_spent_budget(
     ev = ctrl.events[-1]
     assert ev["action"] == "speed_up" and ev["best_effort"]
     assert abs(ev["new_predicted_min_distance_m"] - 0.6) < 1e-9
+
+
+def test_trigger_episodes_run_from_a_trigger_to_the_plan_that_keeps_n():
+    """Episodes on a hand-made event list: returns and improvements do not count, a best effort
+    or no action continues an episode, a long gap or the run's end leaves it unresolved."""
+    from types import SimpleNamespace
+
+    from toolkit.avoid.study import step_timing, trigger_episodes
+
+    opts = [{"action": "replan"}]
+    events = [
+        {"t_s": 1.0, "options": opts, "action": "none"},
+        {"t_s": 1.2, "options": opts, "action": "replan"},  # resolves samples 5-6
+        {"t_s": 2.0, "options": opts, "action": "replan", "trigger": "improve"},  # not a trigger decision
+        {"t_s": 3.0, "options": opts, "action": "replan", "best_effort": True},
+        {"t_s": 5.0, "options": opts, "action": "none"},  # 2 s later: sample 15 left unresolved
+        {"t_s": 5.4, "options": opts, "action": "slow_down"},  # resolves samples 25-27
+        {"t_s": 8.0, "action": "none"},  # the monitor waiting: no decision
+        {"t_s": 9.0, "options": opts, "action": "none"},  # unresolved at the run's end
+    ]
+    assert trigger_episodes(events, 0.2) == [([5, 6], True), ([15], False), ([25, 27], True), ([45], False)]
+    cpu = [0.001 * k for k in range(50)]
+    run = SimpleNamespace(step_time_s=tuple(cpu), step_cpu_s=tuple(cpu))
+    t = step_timing(run, events, 0.2)
+    assert t["episode_samples"] == [2, 3]
+    assert t["episode_cpu_s"] == pytest.approx([0.005 + 0.006, 0.025 + 0.027])
+    assert t["episodes_unresolved"] == 2

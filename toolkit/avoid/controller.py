@@ -539,11 +539,14 @@ class AvoidanceController:
             else:  # best effort: keep deciding, as after a trigger with no option at all
                 why = "; ".join(why_not(options))
                 ev["best_effort"] = True
+                short = N - chosen.predicted_min_distance_m
+                # a best effort above N misses only the margin a feasible option must keep
+                outcome = (f"the safety distance will be breached by {short:.3f} m" if not short <= 0.0 else
+                           f"N is kept on the prediction, but not N + margin/2 = {N + 0.5 * ctx.margin_m:.3f} m")
                 ev["reason"] = (f"no option keeps N = {N:.3f} m ({why}); best effort: {chosen.action}"
                                 f"{' (' + mode + ')' if mode else ''} predicted at "
                                 f"{chosen.predicted_min_distance_m:.3f} m against {d_pred[i_min]:.3f} m for "
-                                f"the plan: the safety distance will be breached by "
-                                f"{N - chosen.predicted_min_distance_m:.3f} m")
+                                f"the plan: {outcome}")
                 self._in_episode = True
             if not math.isinf(self.plan.t_end):
                 self._stash = None

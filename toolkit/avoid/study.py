@@ -176,16 +176,53 @@ def run_encounter(task: EncounterTask) -> list[dict]:
     return rows
 
 
+#: trigger decisions further apart than this (s) belong to different episodes (the longest
+#: retry back-off, 3 x retry_s = 1.2 s, plus a sample)
+EPISODE_GAP_S = 1.4
+
+
+def trigger_episodes(events, Ts: float, gap_s: float = EPISODE_GAP_S) -> list[tuple[list[int], bool]]:
+    """The run's trigger episodes: consecutive trigger decisions (events with options, not a
+    return or an improvement) up to the first that adopts a feasible plan (one that keeps N;
+    a best effort or no action continues the episode). Decisions more than ``gap_s`` apart
+    start a new episode, the earlier one unresolved; so does the run's end. Returns
+    ``[(samples of the episode's trigger decisions, resolved)]``."""
+    out: list[tuple[list[int], bool]] = []
+    cur: list[int] = []
+    for e in events:
+        if e.get("options") is None or e.get("trigger") is not None:
+            continue
+        k = int(round(e["t_s"] / Ts))
+        if cur and (k - cur[-1]) * Ts > gap_s + 1e-9:
+            out.append((cur, False))
+            cur = []
+        cur.append(k)
+        if e.get("action", "none") != "none" and not e.get("best_effort"):
+            out.append((cur, True))
+            cur = []
+    if cur:
+        out.append((cur, False))
+    return out
+
+
 def step_timing(run, events, Ts: float) -> dict:
     """The run's step times (s): every step's wall clock and CPU time (``step_times_s``,
-    ``step_cpu_s``), and those of the steps that took a decision at a trigger
-    (``trigger_times_s``, ``trigger_cpu_times_s``: the whole step, not just the solve)."""
+    ``step_cpu_s``), those of the steps that took a decision at a trigger
+    (``trigger_times_s``, ``trigger_cpu_times_s``: the whole step, not just the solve), and
+    per resolved trigger episode (:func:`trigger_episodes`) the samples from its first
+    decision to the one that adopts the plan, both counted (``episode_samples``), and the
+    CPU time of its decision steps (``episode_cpu_s``); ``episodes_unresolved``: the others."""
     wall, cpu = list(run.step_time_s), list(run.step_cpu_s)
     ks = sorted({int(round(e["t_s"] / Ts)) for e in events
                  if e.get("options") is not None and e.get("trigger") is None})
     ks = [k for k in ks if k < len(wall)]
+    episodes = trigger_episodes(events, Ts)
+    done = [ep for ep, resolved in episodes if resolved]
     return {"step_times_s": wall, "step_cpu_s": cpu, "trigger_times_s": [wall[k] for k in ks],
-            "trigger_cpu_times_s": [cpu[k] for k in ks]}
+            "trigger_cpu_times_s": [cpu[k] for k in ks],
+            "episode_samples": [ep[-1] - ep[0] + 1 for ep in done],
+            "episode_cpu_s": [sum(cpu[k] for k in sorted(set(ep)) if k < len(cpu)) for ep in done],
+            "episodes_unresolved": len(episodes) - len(done)}
 
 
 def timing_table(rows, Ts: float = 0.2, out=None) -> None:
@@ -210,6 +247,17 @@ def timing_table(rows, Ts: float = 0.2, out=None) -> None:
             print(f"{s:9s} {label:>5s} {len(w):7d} {_q(w, 0.5, 1e3, '{:7.1f}')} {_q(w, 0.99, 1e3, '{:7.1f}')} "
                   f"{1e3 * w.max():7.1f} {_over(w, Ts)} {_q(c, 0.5, 1e3, '{:7.1f}')} {_q(c, 0.99, 1e3, '{:7.1f}')} "
                   f"{1e3 * c.max() if len(c) else math.nan:7.1f} {_over(c, Ts)}", file=out)
+    for s in STUDY_STRATEGIES:
+        rs = [r for r in rows if r["strategy"] == s and "episode_samples" in r]
+        n_ep = np.array([k for r in rs for k in r.get("episode_samples") or ()])
+        if s == "none" or not len(n_ep):
+            continue
+        c_ep = np.array([t for r in rs for t in r.get("episode_cpu_s") or ()])
+        print(f"{s} trigger episodes (first trigger decision to the one adopting a plan that keeps N): "
+              f"{len(n_ep)}, samples median {_q(n_ep, 0.5, 1.0, '{:.0f}')} p90 {_q(n_ep, 0.9, 1.0, '{:.0f}')} "
+              f"max {int(n_ep.max())}, CPU of their decision steps (ms) median {_q(c_ep, 0.5, 1e3, '{:.1f}')} "
+              f"p90 {_q(c_ep, 0.9, 1e3, '{:.1f}')}; unresolved {sum(r.get('episodes_unresolved', 0) for r in rs)}",
+              file=out)
 
 
 def _over(x, limit) -> str:
