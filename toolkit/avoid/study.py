@@ -165,6 +165,7 @@ def run_encounter(task: EncounterTask) -> list[dict]:
             "min_static_clearance_m": s["min_static_clearance_m"], "static_clearance_kept": s["static_clearance_kept"],
             "final_position_error_m": s["final_position_error_m"], "guarded_commands": s["static_guard_commands"],
             "goal_reversal_mps": s["goal_reversal_mps"], "executed_plans_rejected": s["executed_plans_rejected"],
+            "executed_plans_within_n": s["executed_plans_within_n"],
             "decision_times_s": list(run_decisions(s)),
             **step_timing(run, s["events"], sc.robot.sample_time_s),
             "actions": "+".join(f"{a}{n}" for a, n in s["actions"].items() if n),
@@ -320,8 +321,10 @@ def encounter_table(rows, out=None):
                       f"(worst backing {max(r.get('goal_reversal_mps', 0.0) for r in rs):.4f} m/s)"
                       for s, rs in by.items() if rs), file=out)
     rej = [r.get("executed_plans_rejected", 0) for r in rows if r["strategy"] != "none"]
+    near = [r.get("executed_plans_within_n", 0) for r in rows if r["strategy"] != "none"]
     print(f"plans not adopted because their predicted executed motion entered a static clearance: {sum(rej)} "
-          f"(in {sum(1 for x in rej if x)} runs)", file=out)
+          f"(in {sum(1 for x in rej if x)} runs); options demoted to a best effort because it came within N: "
+          f"{sum(near)} (in {sum(1 for x in near if x)} runs)", file=out)
     steps = [t for r in rows if r["strategy"] != "none" for t in r["decision_times_s"]]
     if steps:
         print(f"controller decisions (every solve in a step: triggers, resumes, improvements): {len(steps)}, "
