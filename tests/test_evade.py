@@ -122,15 +122,16 @@ def _first_failed_nlp(events):
 
 
 def test_evade_early_tries_the_evasion_in_the_same_step(paper):
-    """With a budget (one that never runs out here: the iteration caps decide, so the run
-    repeats) and ``evade_early``, the window NLP that fails gets one start and the evasive
-    manoeuvre is evaluated in the same step; without it, the NLP also tries its deflected
-    start and the evasion waits for a later sample."""
+    """With a budget (one that never runs out here, and improvements unsliced: the iteration
+    caps decide, so the run repeats whatever the machine's load) and ``evade_early``, the
+    window NLP that fails gets one start and the evasive manoeuvre is evaluated in the same
+    step; without it, the NLP also tries its deflected start and the evasion waits for a
+    later sample."""
     sc0, nom = paper
     sc = sc0.with_changes(moving_obstacles=(HEAD_ON,))
     N = sc.safety_distance_m
-    runs = {early: run_avoidance(sc, nominal=nom, strategy="auto", decision_budget_s=1e6, evade_early=early)
-            for early in (True, False)}
+    runs = {early: run_avoidance(sc, nominal=nom, strategy="auto", decision_budget_s=1e6, evade_early=early,
+                                 improve_slice_s=None) for early in (True, False)}
     ev, nlp = _first_failed_nlp(runs[True].summary["events"])
     assert ev is not None
     assert [s["start"] for s in nlp["nlp_starts"]] == ["plan"]

@@ -102,29 +102,18 @@ def _csv(run, tmp_path):
     return path
 
 
-def test_window_nlp_keeps_every_node_out_of_the_band_with_few_slots():
+def test_window_nlp_keeps_every_node_out_of_the_band_with_few_slots(polygon_corner):
     """Three static slots for a polygon whose chain has dozens of discs: the NLP's window cuts
     the corner (it gains time), enters discs it was not given, and is solved again with them;
     every node of the answer keeps the band (clearance + margin) from the polygon (shapely)."""
     import shapely
 
     from toolkit.avoid.cover import static_cover
-    from toolkit.avoid.monitor import observe
-    from toolkit.avoid.nominal import nominal_trajectory
     from toolkit.avoid.replan import DISC_RETRY, ReplanNLP
-    from toolkit.scenario import MovingObstacle
 
-    square = [[1.2, 0.95], [2.75, 0.95], [2.75, 3.5], [1.2, 3.5]]
-    sc = scenario_from_dict({"name": "corner", "bounds": {"x": [0, 4.5], "y": [0, 4.5]}, "start": [0.3, 0.5],
-                             "goal": [3.2, 4.0], "clearance": 0.1, "obstacles": [], "polygons": [{"vertices": square}]})
-    nom = nominal_trajectory(np.array([[0.3, 0.5], [3.2, 0.5], [3.2, 4.0]]), sc, 0.7)[0]
-    far = MovingObstacle(radius_m=0.1, center_m=(0.2, 4.2), speed_mps=0.0, heading_rad=0.0)
-    t = 3.0
-    s0 = nom.sample(t)[0]
-    wheels = (s0[3] + 0.5 * s0[4] * 0.39, s0[3] - 0.5 * s0[4] * 0.39)
+    sc, nom, square, t, pose, wheels, obs = polygon_corner
     nlp = ReplanNLP(sc.robot, n_obstacles=1, window_s=8.0, n_static=3).prepare()
-    res = nlp.solve(nom, observe((far,), t, None), t, s0[:3], wheels, 0.78, sc, static_margin_m=0.02,
-                    use_previous=False)
+    res = nlp.solve(nom, obs, t, pose, wheels, 0.78, sc, static_margin_m=0.02, use_previous=False)
     assert res["ok"]
     assert any(s["start"].endswith(DISC_RETRY) for s in res["starts"])  # the first answer entered discs
     band = static_cover(sc, 0.02).band_m

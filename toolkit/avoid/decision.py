@@ -67,7 +67,7 @@ def decide(strategy: str, plan: Trajectory, obs: Observation, t_start: float, st
             starts = options[-1].detail.get("starts") or ()
             if ctx.evade and not any(o.feasible for o in options):
                 used = sum(st["iterations"] for st in starts)
-                early = budget and ctx.evade_early  # the budget left goes to the evasive manoeuvres
+                early = ctx.evades_early  # the budget left goes to the evasive manoeuvres
                 if budget and unfinished(starts):
                     ctx.continue_next = True  # the NLP continues at the next sample, evasion after it
                 elif (early or used <= ctx.evade_inline_iterations) and ctx.clock() < ctx.deadline_s:

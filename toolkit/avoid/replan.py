@@ -850,7 +850,7 @@ def replan_option(plan: Trajectory, obs: Observation, t_start: float, state: Rob
     # (or the previous solution), then a guess that goes around the obstacles
     pre = tuple(state.hints)[:1]
     # with a budget and evade_early one start only: the budget left goes to the evasive manoeuvres
-    early = ctx.evade and ctx.evade_early and math.isfinite(ctx.deadline_s)
+    early = ctx.evades_early
     post = () if early else (deflected_start(plan, obs, t_start, nlp.M * nlp.Ts, need),)
     res = nlp.solve(plan, obs, t_start, state.pose, state.wheels, need, ctx.scenario, hints=post, pre=pre,
                     max_starts=1 if early else None, **jerk_args(state, ctx))

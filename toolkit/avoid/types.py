@@ -219,12 +219,13 @@ class AvoidanceSettings:
     verify_extra_s : a new plan is verified this long past the window or horizon (s).
     evade_inline_iterations : evasive manoeuvres join a decision only if the window NLP used
         at most this many IPOPT iterations (about 1.2 ms each), else the next sample's (1).
-    evade_early : with a decision budget, the window NLP gets one start at a trigger; if it
-        ends without an answer (converged short of N, or at its iteration cap) no other
-        start is tried and it is not continued: the evasive manoeuvres are tried in the same
+    evade_early : with a decision budget, the window NLP gets one start at a trigger (and at
+        an improvement); if it ends without an answer (converged short of N, or at its
+        iteration cap) no other start is tried: the evasive manoeuvres are tried in the same
         step with the budget left (if the budget cuts them, first at the next sample). A
-        start the budget cut continues at the next sample, as without it. Without a budget
-        it has no effect.
+        start the budget cut continues at the next sample, as without it. An unanswered
+        start's iterate is kept as in any anytime solve: a later trigger on the same plan
+        within half a window continues it as its one start. Without a budget it has no effect.
     best_effort_gain_m : a best-effort plan must beat the current plan's predicted closest
         approach by this much (m).
     retry_backoff_max : the retry delay grows to at most this many ``retry_s`` (1).
@@ -458,7 +459,9 @@ class DecisionContext:
     ``continue_next``: a decision was cut by it (decide again at the
     next sample, the window NLP continuing from its iterate). ``retime_first``: with
     ``auto``, adopt a feasible re-timing without the window NLP, setting ``improve_next`` (the
-    NLP tries to improve on it from the next sample).
+    NLP tries to improve on it from the next sample). ``evade_early``: see
+    :class:`AvoidanceSettings` (the controller copies it from there; False here, so that a
+    context built by hand decides as before the setting existed) and :attr:`evades_early`.
     """
 
     scenario: Scenario
@@ -485,6 +488,12 @@ class DecisionContext:
     retime_first: bool = False
     improve_slice_s: float | None = 0.01
     improve_next: bool = False
+
+    @property
+    def evades_early(self) -> bool:
+        """Whether the window NLP gets one start and evasive manoeuvres follow at once when it
+        fails: ``evade_early`` with evasion on and a decision budget."""
+        return bool(self.evade and self.evade_early and math.isfinite(self.deadline_s))
 
 
 @dataclass(frozen=True, eq=False)
