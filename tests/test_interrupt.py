@@ -99,3 +99,32 @@ def test_ctrl_c_anywhere_in_the_demo_is_never_swallowed(tmp_path):
         else:
             assert "KeyboardInterrupt" not in err, err[-500:]
     assert landed >= 1
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+def test_an_interrupt_lost_in_a_gc_callback_is_delivered_again():
+    """Ctrl-C landing in a ``__del__`` (or a weakref callback during garbage collection) is
+    an exception Python cannot propagate: it prints "Exception ignored" and runs on. Inside
+    ``interrupts_not_lost`` the interrupt is sent again and raised in the code after it."""
+    from toolkit.interrupt import interrupts_not_lost
+
+    class LosesIt:
+        def __del__(self):
+            raise KeyboardInterrupt  # what the signal handler does if SIGINT lands here
+
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        obj = LosesIt()
+        del obj  # outside the context: lost (pytest's hook reports it), and the code runs on
+        for _ in range(100):
+            time.sleep(0.001)
+        reached = True
+        assert reached
+        with pytest.raises(KeyboardInterrupt):
+            with interrupts_not_lost():
+                obj = LosesIt()
+                del obj
+                for _ in range(1000):  # the re-sent signal is handled between bytecodes
+                    time.sleep(0.001)
+    finally:
+        signal.signal(signal.SIGINT, old)

@@ -731,8 +731,12 @@ def main(argv: list[str] | None = None) -> int:
         print(safe_text(message, limit=2000), file=sys.stderr)
         return code
 
+    from .interrupt import interrupts_not_lost
+
     try:
-        return _run(parser, argv)
+        # an interrupt landing in a garbage-collection callback would be lost: sent again
+        with interrupts_not_lost({KeyboardInterrupt: signal.SIGINT, _Terminated: signal.SIGTERM}):
+            return _run(parser, argv)
     except UsageError as exc:
         return fail(2, str(exc))
     except InputError as exc:  # bad input, also an output path that cannot be written

@@ -18,11 +18,17 @@ Usage::
 """
 from __future__ import annotations
 
+import _thread
 import signal
+import sys
 import threading
 from contextlib import contextmanager
 
-__all__ = ["solve_boundary", "INTERRUPT_STATUSES"]
+__all__ = ["solve_boundary", "interrupts_not_lost", "INTERRUPT_STATUSES"]
+
+#: how long after a lost interrupt it is sent again (s): sent at once it would be raised
+#: inside the hook that sends it, and lost again
+RESEND_DELAY_S = 0.005
 
 #: IPOPT return statuses that an interrupt can produce.
 INTERRUPT_STATUSES = ("User_Requested_Stop",)
@@ -54,3 +60,46 @@ def solve_boundary():
         signal.signal(signal.SIGINT, previous)
     if hit:
         raise KeyboardInterrupt
+
+
+@contextmanager
+def interrupts_not_lost(signals=None):
+    """Re-deliver an interrupt that Python would lose.
+
+    Python's signal handler raises in whatever code the main thread runs at that moment. If
+    that is a callback run during garbage collection (a weakref's or a ``__del__``), the
+    exception cannot propagate: Python prints "Exception ignored in ..." and the program runs
+    on. Inside this context such an exception of a class in ``signals`` (default
+    ``{KeyboardInterrupt: SIGINT}``; a subclass matches) is not printed; its signal is sent
+    to the main thread again (``_thread.interrupt_main``, from a timer thread
+    ``RESEND_DELAY_S`` later), so that the handler raises anew, in code where the exception
+    propagates. Other unraisable exceptions go to the previous
+    hook.
+    """
+    signals = {KeyboardInterrupt: signal.SIGINT} if signals is None else dict(signals)
+    previous = sys.unraisablehook
+
+    def hook(unraisable):
+        exc_type = unraisable.exc_type
+        for cls, signum in signals.items():
+            if exc_type is not None and issubclass(exc_type, cls):
+                _send_later(signum)
+                return
+        previous(unraisable)
+
+    sys.unraisablehook = hook
+    try:
+        yield
+    finally:
+        sys.unraisablehook = previous
+
+
+def _send_later(signum: int) -> None:
+    """Send ``signum`` to the main thread ``RESEND_DELAY_S`` from now (if it lands in a
+    garbage-collection callback again, the hook sends it once more)."""
+    timer = threading.Timer(RESEND_DELAY_S, _thread.interrupt_main, args=(signum,))
+    timer.daemon = True
+    try:
+        timer.start()
+    except KeyboardInterrupt:  # another Ctrl-C while starting it: the timer still sends one
+        pass
