@@ -128,3 +128,73 @@ def test_an_interrupt_lost_in_a_gc_callback_is_delivered_again():
                     time.sleep(0.001)
     finally:
         signal.signal(signal.SIGINT, old)
+
+
+def _late_interrupt(wait_s: float = 0.05) -> bool:
+    """Whether a KeyboardInterrupt arrives within ``wait_s`` (a timer thread firing late)."""
+    try:
+        for _ in range(int(wait_s / 0.001)):
+            time.sleep(0.001)
+    except KeyboardInterrupt:
+        return True
+    return False
+
+
+def test_an_interrupt_lost_at_the_end_of_the_context_is_raised_there_not_later():
+    """Lost just before the context ends (no time for the re-send): raised at its end, and
+    nothing arrives after it (a notebook calling cli.main goes on)."""
+    from toolkit.interrupt import interrupts_not_lost
+
+    class LosesIt:
+        def __del__(self):
+            raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with interrupts_not_lost():
+                obj = LosesIt()
+                del obj
+        assert not _late_interrupt()
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def test_an_interrupt_solve_boundary_recorded_is_delivered_once():
+    """SIGINT handled inside a finalizer during a solve: solve_boundary has recorded it and
+    raises it after the solve; it is not sent a second time."""
+    from toolkit.interrupt import interrupts_not_lost, solve_boundary
+
+    class LandsHere:
+        def __del__(self):
+            signal.raise_signal(signal.SIGINT)  # the handler runs inside this finalizer
+            for _ in range(100):
+                pass
+
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with interrupts_not_lost():
+            with pytest.raises(KeyboardInterrupt):
+                with solve_boundary():
+                    obj = LandsHere()
+                    del obj
+            assert not _late_interrupt()
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def test_a_sigterm_lost_at_the_end_of_a_command_exits_143(monkeypatch):
+    import toolkit.cli as cli
+
+    class LosesIt:
+        def __del__(self):
+            raise cli._Terminated()
+
+    def run(parser, argv):
+        obj = LosesIt()
+        del obj
+        return 0
+
+    monkeypatch.setattr(cli, "_run", run)
+    assert cli.main(["plan", "x"]) == 143
+    assert not _late_interrupt()

@@ -30,6 +30,10 @@ __all__ = ["solve_boundary", "interrupts_not_lost", "INTERRUPT_STATUSES"]
 #: inside the hook that sends it, and lost again
 RESEND_DELAY_S = 0.005
 
+#: the last KeyboardInterrupt that solve_boundary's handler raised: it raises one again after
+#: the solve, so interrupts_not_lost must not send this one again if it is lost
+_RECORDED: list = [None]
+
 #: IPOPT return statuses that an interrupt can produce.
 INTERRUPT_STATUSES = ("User_Requested_Stop",)
 
@@ -49,7 +53,8 @@ def solve_boundary():
 
     def on_sigint(signum, frame):
         hit.append(signum)
-        raise KeyboardInterrupt  # stops the solve at CasADi's next signal poll
+        _RECORDED[0] = exc = KeyboardInterrupt()  # raised again after the solve even if lost
+        raise exc  # stops the solve at CasADi's next signal poll
 
     signal.signal(signal.SIGINT, on_sigint)
     try:
@@ -58,6 +63,7 @@ def solve_boundary():
         hit.append(signal.SIGINT)
     finally:
         signal.signal(signal.SIGINT, previous)
+        _RECORDED[0] = None  # its traceback holds the solve's frames
     if hit:
         raise KeyboardInterrupt
 
@@ -73,33 +79,62 @@ def interrupts_not_lost(signals=None):
     ``{KeyboardInterrupt: SIGINT}``; a subclass matches) is not printed; its signal is sent
     to the main thread again (``_thread.interrupt_main``, from a timer thread
     ``RESEND_DELAY_S`` later), so that the handler raises anew, in code where the exception
-    propagates. Other unraisable exceptions go to the previous
-    hook.
+    propagates. Other unraisable exceptions go to the previous hook.
+
+    Nothing is sent after the context has ended (a process that goes on, e.g. a notebook,
+    must not be interrupted later): an interrupt still waiting then is raised at the
+    context's end, unless an exception of one of these classes already leaves it (the
+    interrupt was delivered and is not delivered twice). An interrupt that
+    :func:`solve_boundary` recorded is not sent again: it raises it after the solve.
     """
     signals = {KeyboardInterrupt: signal.SIGINT} if signals is None else dict(signals)
     previous = sys.unraisablehook
+    lock = threading.Lock()
+    waiting: list[type] = []  # classes lost and not yet sent again
+    open_ = [True]
+
+    def resend(cls, signum):
+        with lock:
+            if not open_[0] or cls not in waiting:
+                return
+            waiting.remove(cls)
+        _thread.interrupt_main(signum)
 
     def hook(unraisable):
         exc_type = unraisable.exc_type
+        if unraisable.exc_value is not None and unraisable.exc_value is _RECORDED[0]:
+            return  # solve_boundary recorded it: raised after the solve
         for cls, signum in signals.items():
             if exc_type is not None and issubclass(exc_type, cls):
-                _send_later(signum)
+                with lock:
+                    waiting.append(cls)
+                _send_later(resend, cls, signum)
                 return
         previous(unraisable)
 
     sys.unraisablehook = hook
+    stopping = False
     try:
         yield
+    except tuple(signals):  # the interrupt reached the code: do not send it again
+        stopping = True
+        raise
     finally:
         sys.unraisablehook = previous
+        with lock:
+            open_[0] = False
+            late = None if stopping or not waiting else waiting[0]
+            waiting.clear()
+        if late is not None:  # not sent yet: raised here (over any other exception leaving)
+            raise late()
 
 
-def _send_later(signum: int) -> None:
-    """Send ``signum`` to the main thread ``RESEND_DELAY_S`` from now (if it lands in a
-    garbage-collection callback again, the hook sends it once more)."""
-    timer = threading.Timer(RESEND_DELAY_S, _thread.interrupt_main, args=(signum,))
+def _send_later(resend, cls, signum: int) -> None:
+    """Call ``resend(cls, signum)`` ``RESEND_DELAY_S`` from now, from a timer thread (if the
+    signal lands in a garbage-collection callback again, the hook sends it once more)."""
+    timer = threading.Timer(RESEND_DELAY_S, resend, args=(cls, signum))
     timer.daemon = True
     try:
         timer.start()
-    except KeyboardInterrupt:  # another Ctrl-C while starting it: the timer still sends one
-        pass
+    except KeyboardInterrupt:  # another Ctrl-C while starting it (lost in the hook): if the
+        pass  # timer did not start, the interrupt is still waiting, raised at the context's end
