@@ -630,3 +630,32 @@ def test_trigger_episodes_run_from_a_trigger_to_the_plan_that_keeps_n():
     assert t["episode_samples"] == [2, 3]
     assert t["episode_cpu_s"] == pytest.approx([0.005 + 0.006, 0.025 + 0.027])
     assert t["episodes_unresolved"] == 2
+
+
+def test_an_episode_of_longer_retries_is_one_episode_with_its_settings_gap():
+    """With retry_s = 0.6 the back-off reaches 3 x 0.6 = 1.8 s: three decisions 1.8 s apart
+    are one episode (19 samples), not two unresolved ones and a one-sample episode."""
+    from toolkit.avoid.study import episode_gap_s, trigger_episodes
+    from toolkit.avoid.types import AvoidanceSettings
+
+    opts = [{"action": "replan"}]
+    events = [{"t_s": 1.0, "options": opts, "action": "none"},
+              {"t_s": 2.8, "options": opts, "action": "none"},
+              {"t_s": 4.6, "options": opts, "action": "replan"}]
+    gap = episode_gap_s(AvoidanceSettings(retry_s=0.6), 0.2)
+    assert gap == pytest.approx(2.0)
+    assert trigger_episodes(events, 0.2, gap) == [([5, 14, 23], True)]
+    assert episode_gap_s(AvoidanceSettings(), 0.2) == pytest.approx(1.4)  # the default gap
+
+
+def test_the_run_json_records_evade_early(lane_scene):
+    """docs/formats.md names ``settings.evade_early``: the run's JSON must carry it."""
+    import numpy as np
+
+    from toolkit.avoid.simulator import run_avoidance
+
+    sc, _ = lane_scene
+    path = np.column_stack([np.linspace(0.5, 7.5, 50), np.full(50, 2.0)])
+    for early in (True, False):
+        run = run_avoidance(sc, path, strategy="none", decision_budget_s=0.1, evade_early=early)
+        assert run.summary["settings"]["evade_early"] is early

@@ -307,7 +307,8 @@ def run_avoidance(scenario: Scenario, path_m=None, *, strategy: str = "auto", no
                      "sample_time_s": Ts, "qp_backend": st.qp_backend, "jerk_limited": bool(st.jerk_limited),
                      "jerk_feedback_gain": st.jerk_feedback_gain,
                      "evade": bool(st.evade), "decision_budget_s": st.decision_budget_s,
-                     "decision_clock": st.decision_clock, "retime_first": bool(st.retime_first)},
+                     "decision_clock": st.decision_clock, "retime_first": bool(st.retime_first),
+                     "evade_early": bool(st.evade_early)},
         "wall_time_s": time.perf_counter() - t_wall,
     }
     return AvoidanceRun(profile=profile, check=check, nominal_profile=nom_profile, summary=summary,

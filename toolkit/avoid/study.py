@@ -31,7 +31,7 @@ from ..profile import check_profile
 from ..scenario import MovingObstacle, Scenario, load_scenario
 from .nominal import nominal_trajectory
 from .simulator import Sensing, run_avoidance
-from .types import STRATEGIES, Trajectory
+from .types import STRATEGIES, AvoidanceSettings, Trajectory
 
 __all__ = ["random_encounter", "EncounterTask", "run_encounter", "run_encounters", "encounter_table", "write_rows_csv",
            "STUDY_STRATEGIES", "rows_from_csv"]
@@ -131,6 +131,9 @@ def run_encounter(task: EncounterTask) -> list[dict]:
     nom = nominal[0]
     rows = []
     geometry = ""
+    known = set(AvoidanceSettings.__dataclass_fields__)
+    st = AvoidanceSettings.from_keywords(opts.get("settings"), **{k: v for k, v in opts.items() if k in known})
+    gap = episode_gap_s(st, sc.robot.sample_time_s)  # the retry back-off of these settings
     for strat in strategies:
         t0 = time.perf_counter()
         run = run_avoidance(sc, nominal=nominal, strategy=strat, sensing=sensing, **opts)
@@ -167,7 +170,7 @@ def run_encounter(task: EncounterTask) -> list[dict]:
             "goal_reversal_mps": s["goal_reversal_mps"], "executed_plans_rejected": s["executed_plans_rejected"],
             "executed_plans_within_n": s["executed_plans_within_n"],
             "decision_times_s": list(run_decisions(s)),
-            **step_timing(run, s["events"], sc.robot.sample_time_s),
+            **step_timing(run, s["events"], sc.robot.sample_time_s, gap),
             "actions": "+".join(f"{a}{n}" for a, n in s["actions"].items() if n),
             "solve_times_s": solves, "rescale_times_s": rescale_t, "replan_times_s": replan_t, "nlp_times_s": nlp_t,
             "geometry": geometry,
@@ -178,8 +181,15 @@ def run_encounter(task: EncounterTask) -> list[dict]:
 
 
 #: trigger decisions further apart than this (s) belong to different episodes (the longest
-#: retry back-off, 3 x retry_s = 1.2 s, plus a sample)
+#: retry back-off with the default settings, 3 x retry_s = 1.2 s, plus a sample; a run with
+#: other settings uses :func:`episode_gap_s`)
 EPISODE_GAP_S = 1.4
+
+
+def episode_gap_s(settings: AvoidanceSettings, Ts: float) -> float:
+    """The longest gap (s) between two trigger decisions of one episode: the longest retry
+    back-off (``retry_backoff_max`` x ``retry_s``) plus a sample ``Ts``."""
+    return settings.retry_backoff_max * settings.retry_s + Ts
 
 
 def trigger_episodes(events, Ts: float, gap_s: float = EPISODE_GAP_S) -> list[tuple[list[int], bool]]:
@@ -206,7 +216,7 @@ def trigger_episodes(events, Ts: float, gap_s: float = EPISODE_GAP_S) -> list[tu
     return out
 
 
-def step_timing(run, events, Ts: float) -> dict:
+def step_timing(run, events, Ts: float, gap_s: float = EPISODE_GAP_S) -> dict:
     """The run's step times (s): every step's wall clock and CPU time (``step_times_s``,
     ``step_cpu_s``), those of the steps that took a decision at a trigger
     (``trigger_times_s``, ``trigger_cpu_times_s``: the whole step, not just the solve), and
@@ -217,7 +227,7 @@ def step_timing(run, events, Ts: float) -> dict:
     ks = sorted({int(round(e["t_s"] / Ts)) for e in events
                  if e.get("options") is not None and e.get("trigger") is None})
     ks = [k for k in ks if k < len(wall)]
-    episodes = trigger_episodes(events, Ts)
+    episodes = trigger_episodes(events, Ts, gap_s)
     done = [ep for ep, resolved in episodes if resolved]
     return {"step_times_s": wall, "step_cpu_s": cpu, "trigger_times_s": [wall[k] for k in ks],
             "trigger_cpu_times_s": [cpu[k] for k in ks],
