@@ -130,6 +130,16 @@ def test_an_interrupt_lost_in_a_gc_callback_is_delivered_again():
         signal.signal(signal.SIGINT, old)
 
 
+def _loses(exc_type):
+    """An object whose finalizer raises ``exc_type`` (what a signal handler does if its signal
+    lands there): the exception is lost."""
+    class LosesIt:
+        def __del__(self):
+            raise exc_type()
+
+    return LosesIt()
+
+
 def _late_interrupt(wait_s: float = 0.05) -> bool:
     """Whether a KeyboardInterrupt arrives within ``wait_s`` (a timer thread firing late)."""
     try:
@@ -145,15 +155,11 @@ def test_an_interrupt_lost_at_the_end_of_the_context_is_raised_there_not_later()
     nothing arrives after it (a notebook calling cli.main goes on)."""
     from toolkit.interrupt import interrupts_not_lost
 
-    class LosesIt:
-        def __del__(self):
-            raise KeyboardInterrupt
-
     old = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         with pytest.raises(KeyboardInterrupt):
             with interrupts_not_lost():
-                obj = LosesIt()
+                obj = _loses(KeyboardInterrupt)
                 del obj
         assert not _late_interrupt()
     finally:
@@ -186,12 +192,8 @@ def test_an_interrupt_solve_boundary_recorded_is_delivered_once():
 def test_a_sigterm_lost_at_the_end_of_a_command_exits_143(monkeypatch):
     import toolkit.cli as cli
 
-    class LosesIt:
-        def __del__(self):
-            raise cli._Terminated()
-
     def run(parser, argv):
-        obj = LosesIt()
+        obj = _loses(cli._Terminated)
         del obj
         return 0
 
