@@ -108,21 +108,14 @@ def test_an_interrupt_lost_in_a_gc_callback_is_delivered_again():
     ``interrupts_not_lost`` the interrupt is sent again and raised in the code after it."""
     from toolkit.interrupt import interrupts_not_lost
 
-    class LosesIt:
-        def __del__(self):
-            raise KeyboardInterrupt  # what the signal handler does if SIGINT lands here
-
     old = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
-        obj = LosesIt()
-        del obj  # outside the context: lost (pytest's hook reports it), and the code runs on
-        for _ in range(100):
-            time.sleep(0.001)
-        reached = True
-        assert reached
+        obj = _loses(KeyboardInterrupt)
+        del obj  # outside the context: lost (pytest's hook reports it), and nothing arrives
+        assert not _late_interrupt()
         with pytest.raises(KeyboardInterrupt):
             with interrupts_not_lost():
-                obj = LosesIt()
+                obj = _loses(KeyboardInterrupt)
                 del obj
                 for _ in range(1000):  # the re-sent signal is handled between bytecodes
                     time.sleep(0.001)

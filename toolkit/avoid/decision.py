@@ -39,10 +39,9 @@ def decide(strategy: str, plan: Trajectory, obs: Observation, t_start: float, st
     ``ctx.evade_early`` the window NLP gets one start; if that start ends without an answer
     (converged short of N, or at its iteration cap) the evasive manoeuvres follow in the
     same step if time is left (else first at the next sample); if the budget cut it, it
-    continues at the next sample as above.
-    With ``ctx.retime_first`` and
-    ``auto``, a feasible re-timing ends the decision (``ctx.improve_next``: the window NLP
-    tries to improve on it from the next sample).
+    continues at the next sample as above. With ``ctx.retime_first`` and ``auto``, a
+    feasible re-timing ends the decision (``ctx.improve_next``: the window NLP tries to
+    improve on it from the next sample).
     """
     options: list[Option] = []
     retimed: list[Option] = []

@@ -180,24 +180,21 @@ def run_encounter(task: EncounterTask) -> list[dict]:
     return rows
 
 
-#: trigger decisions further apart than this (s) belong to different episodes (the longest
-#: retry back-off with the default settings, 3 x retry_s = 1.2 s, plus a sample; a run with
-#: other settings uses :func:`episode_gap_s`)
-EPISODE_GAP_S = 1.4
-
-
 def episode_gap_s(settings: AvoidanceSettings, Ts: float) -> float:
     """The longest gap (s) between two trigger decisions of one episode: the longest retry
     back-off (``retry_backoff_max`` x ``retry_s``) plus a sample ``Ts``."""
     return settings.retry_backoff_max * settings.retry_s + Ts
 
 
-def trigger_episodes(events, Ts: float, gap_s: float = EPISODE_GAP_S) -> list[tuple[list[int], bool]]:
+def trigger_episodes(events, Ts: float, gap_s: float | None = None) -> list[tuple[list[int], bool]]:
     """The run's trigger episodes: consecutive trigger decisions (events with options, not a
     return or an improvement) up to the first that adopts a feasible plan (one that keeps N;
     a best effort or no action continues the episode). Decisions more than ``gap_s`` apart
-    start a new episode, the earlier one unresolved; so does the run's end. Returns
-    ``[(samples of the episode's trigger decisions, resolved)]``."""
+    (None: :func:`episode_gap_s` of the default settings) start a new episode, the earlier
+    one unresolved; so does the run's end. Returns ``[(samples of the episode's trigger
+    decisions, resolved)]``."""
+    if gap_s is None:
+        gap_s = episode_gap_s(AvoidanceSettings(), Ts)
     out: list[tuple[list[int], bool]] = []
     cur: list[int] = []
     for e in events:
@@ -216,7 +213,7 @@ def trigger_episodes(events, Ts: float, gap_s: float = EPISODE_GAP_S) -> list[tu
     return out
 
 
-def step_timing(run, events, Ts: float, gap_s: float = EPISODE_GAP_S) -> dict:
+def step_timing(run, events, Ts: float, gap_s: float | None = None) -> dict:
     """The run's step times (s): every step's wall clock and CPU time (``step_times_s``,
     ``step_cpu_s``), those of the steps that took a decision at a trigger
     (``trigger_times_s``, ``trigger_cpu_times_s``: the whole step, not just the solve), and
